@@ -1,0 +1,579 @@
+"""Weakly compressible SPH water: model, state and solver.
+
+All particle arrays are flat over worlds, shape (nworld * n,), with world w
+owning the slice [w n, (w + 1) n). Every substep the particles are sorted by
+grid cell (stable radix sort, then cell ranges), which both builds the
+neighbour grid and keeps neighbour reads coalesced. Arrays keep the sorted
+order between substeps; `pid` maps each slot back to the particle's original
+index, so the public accessors return particles in a fixed order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import warp as wp
+
+from . import geometry
+from .geometry import ColliderPoses, Colliders, collider_point_velocity, collider_sdf
+from .sph import cohesion_c, cubic_dw, cubic_w, table_lookup, wall_table
+
+INT_MAX = 2147483647
+
+
+@wp.struct
+class Grid:
+  """Uniform cell grid over the fluid domain, cell size = kernel support."""
+
+  origin: wp.vec3
+  inv_cell: float
+  nx: int
+  ny: int
+  nz: int
+  ncell: int  # cells per world
+
+
+@wp.struct
+class FluidParams:
+  n: int  # particles per world
+  mass: float  # kg per particle
+  rho0: float  # kg/m^3
+  h: float  # kernel support radius, m
+  stiffness: float  # Tait B, Pa
+  nu: float  # kinematic viscosity, m^2/s
+  alpha: float  # Monaghan artificial viscosity
+  c: float  # speed of sound, m/s
+  gamma: float  # surface tension coefficient
+  xsph: float
+  gravity: wp.vec3
+  lo: wp.vec3  # domain box
+  hi: wp.vec3
+
+
+@wp.struct
+class WallTables:
+  d0: float
+  step: float
+  psi: wp.array(dtype=float)
+  dpsi: wp.array(dtype=float)
+  visc_n: wp.array(dtype=float)
+  visc_t: wp.array(dtype=float)
+
+
+@wp.struct
+class Health:
+  """First step at which a world went wrong (INT_MAX: never), shape (nworld,)."""
+
+  nan_step: wp.array(dtype=int)
+  escape_step: wp.array(dtype=int)
+  step: wp.array(dtype=int)  # (nworld,) MuJoCo steps taken since load or reset
+
+
+@wp.func
+def cell_coords(grid: Grid, x: wp.vec3):
+  u = (x - grid.origin) * grid.inv_cell
+  i = wp.clamp(int(wp.floor(u[0])), 0, grid.nx - 1)
+  j = wp.clamp(int(wp.floor(u[1])), 0, grid.ny - 1)
+  k = wp.clamp(int(wp.floor(u[2])), 0, grid.nz - 1)
+  return wp.vec3i(i, j, k)
+
+
+@wp.kernel
+def cell_keys(
+  grid: Grid,
+  n: int,
+  x_in: wp.array(dtype=wp.vec3),
+  keys_out: wp.array(dtype=int),
+  values_out: wp.array(dtype=int),
+):
+  worldid, k = wp.tid()
+  i = worldid * n + k
+  c = cell_coords(grid, x_in[i])
+  keys_out[i] = worldid * grid.ncell + (c[0] * grid.ny + c[1]) * grid.nz + c[2]
+  values_out[i] = i
+
+
+@wp.kernel
+def cell_ranges(
+  count: int,
+  keys_in: wp.array(dtype=int),
+  start_out: wp.array(dtype=int),
+  end_out: wp.array(dtype=int),
+):
+  i = wp.tid()
+  key = keys_in[i]
+  if i == 0 or keys_in[i - 1] != key:
+    start_out[key] = i
+  if i == count - 1 or keys_in[i + 1] != key:
+    end_out[key] = i + 1
+
+
+@wp.kernel
+def gather_sorted(
+  perm_in: wp.array(dtype=int),
+  x_in: wp.array(dtype=wp.vec3),
+  v_in: wp.array(dtype=wp.vec3),
+  pid_in: wp.array(dtype=int),
+  x_out: wp.array(dtype=wp.vec3),
+  v_out: wp.array(dtype=wp.vec3),
+  pid_out: wp.array(dtype=int),
+):
+  i = wp.tid()
+  j = perm_in[i]
+  x_out[i] = x_in[j]
+  v_out[i] = v_in[j]
+  pid_out[i] = pid_in[j]
+
+
+@wp.func
+def wall_open_fraction(
+  walls: WallTables, colliders: Colliders, poses: ColliderPoses, worldid: int, ncollider: int, x: wp.vec3, h: float
+):
+  """Product of (1 - psi) over walls: where walls meet (edges, corners), their solid regions
+  overlap, and the union's kernel share is 1 - prod(1 - psi) rather than the sum."""
+  open_frac = float(1.0)
+  for cid in range(ncollider):
+    s = collider_sdf(colliders, poses, worldid, cid, x, h)
+    if s[0] < h:
+      open_frac *= 1.0 - table_lookup(walls.psi, walls.d0, walls.step, s[0])
+  return open_frac
+
+
+@wp.kernel
+def density_pressure(
+  # Model:
+  params: FluidParams,
+  grid: Grid,
+  walls: WallTables,
+  colliders: Colliders,
+  ncollider: int,
+  # State in:
+  poses: ColliderPoses,
+  x_in: wp.array(dtype=wp.vec3),
+  cell_start_in: wp.array(dtype=int),
+  cell_end_in: wp.array(dtype=int),
+  # State out:
+  rho_out: wp.array(dtype=float),
+  p_out: wp.array(dtype=float),
+  normal_out: wp.array(dtype=wp.vec3),
+):
+  worldid, k = wp.tid()
+  i = worldid * params.n + k
+  xi = x_in[i]
+  h = params.h
+  c = cell_coords(grid, xi)
+  base = worldid * grid.ncell
+  rho = float(0.0)
+  nrm = wp.vec3(0.0)
+  for a in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
+    for b in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, grid.ny)):
+      for cz in range(wp.max(c[2] - 1, 0), wp.min(c[2] + 2, grid.nz)):
+        cell = base + (a * grid.ny + b) * grid.nz + cz
+        for j in range(cell_start_in[cell], cell_end_in[cell]):
+          r = xi - x_in[j]
+          d = wp.length(r)
+          if d < h:
+            rho += cubic_w(d, h)
+            if d > 1.0e-9:
+              nrm += r * (cubic_dw(d, h) / d)
+  rho *= params.mass
+  rho += params.rho0 * (1.0 - wall_open_fraction(walls, colliders, poses, worldid, ncollider, xi, h))
+  rho_out[i] = rho
+  ratio = rho / params.rho0
+  r2 = ratio * ratio
+  p_out[i] = wp.max(params.stiffness * (r2 * r2 * r2 * ratio - 1.0), 0.0)
+  normal_out[i] = nrm * (h * params.mass / params.rho0)
+
+
+@wp.func
+def add_reaction(
+  colliders: Colliders,
+  poses: ColliderPoses,
+  worldid: int,
+  cid: int,
+  x: wp.vec3,
+  impulse: wp.vec3,
+  body_impulse: wp.array2d(dtype=wp.spatial_vector),
+):
+  """Adds an impulse (N s) on the geom's body at world point x."""
+  body = colliders.body[cid]
+  if body == 0:
+    return
+  t = wp.cross(x - poses.com[worldid, cid], impulse)
+  wp.atomic_add(body_impulse, worldid, body, wp.spatial_vector(impulse, t))
+
+
+@wp.kernel
+def forces_integrate(
+  # Model:
+  params: FluidParams,
+  grid: Grid,
+  walls: WallTables,
+  colliders: Colliders,
+  ncollider: int,
+  dt: float,
+  # State in:
+  poses_now: ColliderPoses,
+  poses_next: ColliderPoses,
+  x_in: wp.array(dtype=wp.vec3),
+  v_in: wp.array(dtype=wp.vec3),
+  pid_in: wp.array(dtype=int),
+  rho_in: wp.array(dtype=float),
+  p_in: wp.array(dtype=float),
+  normal_in: wp.array(dtype=wp.vec3),
+  cell_start_in: wp.array(dtype=int),
+  cell_end_in: wp.array(dtype=int),
+  health: Health,
+  # State out:
+  x_out: wp.array(dtype=wp.vec3),
+  v_out: wp.array(dtype=wp.vec3),
+  pid_out: wp.array(dtype=int),
+  body_impulse_out: wp.array2d(dtype=wp.spatial_vector),
+):
+  worldid, k = wp.tid()
+  i = worldid * params.n + k
+  xi = x_in[i]
+  vi = v_in[i]
+  rhoi = rho_in[i]
+  pi = p_in[i]
+  ni = normal_in[i]
+  h = params.h
+  hs = 0.5 * h
+  eps = 0.01 * hs * hs
+  m = params.mass
+  pri = pi / (rhoi * rhoi)
+  acc = params.gravity
+  vsmooth = wp.vec3(0.0)
+  c = cell_coords(grid, xi)
+  base = worldid * grid.ncell
+  for a in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
+    for b in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, grid.ny)):
+      for cz in range(wp.max(c[2] - 1, 0), wp.min(c[2] + 2, grid.nz)):
+        cell = base + (a * grid.ny + b) * grid.nz + cz
+        for j in range(cell_start_in[cell], cell_end_in[cell]):
+          if j == i:
+            continue
+          r = xi - x_in[j]
+          d = wp.length(r)
+          if d >= h or d < 1.0e-9:
+            continue
+          rhoj = rho_in[j]
+          grad = r * (cubic_dw(d, h) / d)
+          vij = vi - v_in[j]
+          vr = wp.dot(vij, r)
+          # pressure (symmetric, momentum conserving)
+          coef = -(pri + p_in[j] / (rhoj * rhoj))
+          # laminar viscosity
+          coef += 10.0 * params.nu / rhoj * vr / (d * d + eps)
+          # Monaghan artificial viscosity on approaching pairs
+          if vr < 0.0:
+            mu = hs * vr / (d * d + eps)
+            coef += params.alpha * params.c * mu / (0.5 * (rhoi + rhoj))
+          acc += grad * (m * coef)
+          if params.gamma > 0.0:
+            kij = 2.0 * params.rho0 / (rhoi + rhoj)
+            st = -params.gamma * m * cohesion_c(d, h) * r / d - params.gamma * (ni - normal_in[j])
+            acc += st * kij
+          if params.xsph > 0.0:
+            vsmooth += (v_in[j] - vi) * (2.0 * m / (rhoi + rhoj) * cubic_w(d, h))
+  # walls: pressure from the wall's lattice, pressure mirrored onto it; the gradient of the
+  # union's share 1 - prod(1 - psi_k) weights each wall by the open share the others leave
+  open_all = wall_open_fraction(walls, colliders, poses_now, worldid, ncollider, xi, h)
+  for cid in range(ncollider):
+    s = collider_sdf(colliders, poses_now, worldid, cid, xi, h)
+    if s[0] < h:
+      nrm = wp.vec3(s[1], s[2], s[3])
+      others = open_all / wp.max(1.0 - table_lookup(walls.psi, walls.d0, walls.step, s[0]), 1.0e-3)
+      dpsi = table_lookup(walls.dpsi, walls.d0, walls.step, s[0]) * others
+      aw = nrm * (-2.0 * pri * params.rho0 * dpsi)
+      acc += aw
+      add_reaction(colliders, poses_now, worldid, cid, xi, -m * dt * aw, body_impulse_out)
+  v = vi + acc * dt
+  # walls: viscous friction, implicit so that large viscosity stays stable. As between particles,
+  # the artificial viscosity acts only on approach (it is no physical friction), so slip stays free.
+  nu_art = params.alpha * params.c * hs / 10.0
+  for cid in range(ncollider):
+    s = collider_sdf(colliders, poses_now, worldid, cid, xi, h)
+    if s[0] < h:
+      nrm = wp.vec3(s[1], s[2], s[3])
+      vw = collider_point_velocity(poses_now, worldid, cid, xi)
+      rel = v - vw
+      rn = wp.dot(rel, nrm)
+      rt = rel - nrm * rn
+      nu_n = params.nu
+      if rn < 0.0:
+        nu_n += nu_art
+      kn = -10.0 * nu_n * table_lookup(walls.visc_n, walls.d0, walls.step, s[0])
+      kt = -10.0 * params.nu * table_lookup(walls.visc_t, walls.d0, walls.step, s[0])
+      rel_new = nrm * (rn / (1.0 + kn * dt)) + rt / (1.0 + kt * dt)
+      dv = rel_new - rel
+      v += dv
+      add_reaction(colliders, poses_now, worldid, cid, xi, -m * dv, body_impulse_out)
+  xn = xi + (v + vsmooth * params.xsph) * dt
+  # walls: no particle ends a substep inside a solid
+  for cid in range(ncollider):
+    s = collider_sdf(colliders, poses_next, worldid, cid, xn, h)
+    if s[0] < 0.0:
+      nrm = wp.vec3(s[1], s[2], s[3])
+      xn = xn - nrm * s[0]
+      vw = collider_point_velocity(poses_next, worldid, cid, xn)
+      vn = wp.dot(v - vw, nrm)
+      if vn < 0.0:
+        dv = -vn * nrm
+        v += dv
+        add_reaction(colliders, poses_next, worldid, cid, xn, -m * dv, body_impulse_out)
+  finite = wp.isfinite(xn) and wp.isfinite(v)
+  if not finite:
+    wp.atomic_min(health.nan_step, worldid, health.step[worldid])
+  elif (
+    xn[0] < params.lo[0] or xn[1] < params.lo[1] or xn[2] < params.lo[2]
+    or xn[0] > params.hi[0] or xn[1] > params.hi[1] or xn[2] > params.hi[2]
+  ):
+    wp.atomic_min(health.escape_step, worldid, health.step[worldid])
+  x_out[i] = xn
+  v_out[i] = v
+  pid_out[i] = pid_in[i]
+
+
+@wp.kernel
+def reset_worlds(
+  n: int,
+  mask_in: wp.array(dtype=bool),
+  x0_in: wp.array(dtype=wp.vec3),
+  v0_in: wp.array(dtype=wp.vec3),
+  x_out: wp.array(dtype=wp.vec3),
+  v_out: wp.array(dtype=wp.vec3),
+  pid_out: wp.array(dtype=int),
+):
+  worldid, k = wp.tid()
+  if not mask_in[worldid]:
+    return
+  i = worldid * n + k
+  x_out[i] = x0_in[i]
+  v_out[i] = v0_in[i]
+  pid_out[i] = k
+
+
+@dataclasses.dataclass
+class FluidBlock:
+  """One `mjsponge.fluid` instance: particles [start, stop) of each world."""
+
+  name: str
+  start: int
+  stop: int
+  config: dict
+
+
+@dataclasses.dataclass
+class FluidModel:
+  """Static description of all fluid in a scene (shared by every world)."""
+
+  blocks: list
+  n: int
+  nworld: int
+  spacing: float
+  params: FluidParams
+  grid: Grid
+  walls: WallTables
+  x0: np.ndarray  # (n, 3) initial positions, original order
+  substep_bounds: dict  # the time-step limits that set the substep count, s
+
+
+class FluidState:
+  """Device arrays of the fluid, flat over worlds (nworld * n,)."""
+
+  def __init__(self, model: FluidModel, device):
+    N = model.n * model.nworld
+    ncell = model.grid.ncell * model.nworld
+    z3 = lambda: wp.zeros(N, dtype=wp.vec3, device=device)
+    zf = lambda: wp.zeros(N, dtype=float, device=device)
+    x0 = np.tile(model.x0.astype(np.float32), (model.nworld, 1))
+    self.x0 = wp.array(x0, dtype=wp.vec3, device=device)
+    self.v0 = z3()
+    self.x = wp.array(x0, dtype=wp.vec3, device=device)
+    self.v = z3()
+    pid = np.tile(np.arange(model.n, dtype=np.int32), model.nworld)
+    self.pid = wp.array(pid, dtype=int, device=device)
+    self.x_sorted, self.v_sorted = z3(), z3()
+    self.pid_sorted = wp.zeros(N, dtype=int, device=device)
+    self.rho, self.p = zf(), zf()
+    self.normal = z3()
+    self.keys = wp.zeros(2 * N, dtype=int, device=device)
+    self.values = wp.zeros(2 * N, dtype=int, device=device)
+    self.cell_start = wp.zeros(ncell, dtype=int, device=device)
+    self.cell_end = wp.zeros(ncell, dtype=int, device=device)
+
+
+def sound_speed(cfg_c: float, gravity: np.ndarray, height: float) -> float:
+  if cfg_c > 0:
+    return cfg_c
+  g = float(np.linalg.norm(gravity)) or 9.81  # zero gravity: still scale with a 1 g column
+  return 10.0 * math.sqrt(2.0 * g * max(height, 1e-6))
+
+
+def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, source: str) -> FluidModel:
+  """blocks_cfg: list of (body name, body id, config, body xpos, body xmat) at load."""
+  from .config import ConfigError
+
+  first_name, _, first, _, _ = blocks_cfg[0]
+  for name, _, cfg, _, _ in blocks_cfg[1:]:
+    for key in ("spacing", "density", "viscosity", "smoothing", "surface_tension", "artificial_viscosity", "xsph"):
+      if cfg[key] != first[key]:
+        raise ConfigError(
+          source, name, key, f"all fluid blocks share one material: '{first_name}' has {first[key]}, this has {cfg[key]}"
+        )
+  dx = first["spacing"]
+  positions, blocks, height = [], [], 0.0
+  for name, bid, cfg, xpos, xmat in blocks_cfg:
+    size = np.asarray(cfg["size"])
+    counts = np.maximum(np.round(2 * size / dx).astype(int), 1)
+    axes = [(np.arange(c) + 0.5) * dx - c * dx / 2 for c in counts]
+    local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    world = local @ xmat.T + xpos
+    # particles that would start inside a solid are not created (a body placed in the water)
+    keep = geometry.points_clearance(colliders, mjd, world, dx, device) > 0.25 * dx
+    world = world[keep]
+    if len(world) == 0:
+      raise ConfigError(source, name, "size", "every particle of the block starts inside a solid geom")
+    blocks.append(FluidBlock(name, sum(len(p) for p in positions), sum(len(p) for p in positions) + len(world), cfg))
+    positions.append(world)
+    height = max(height, float(np.ptp(world[:, 2]) + dx))
+  x0 = np.concatenate(positions)
+  n = len(x0)
+  h = first["smoothing"] * dx
+  gravity = np.asarray(mjm.opt.gravity, dtype=float)
+  c = sound_speed(first["sound_speed"], gravity, height)
+  rho0 = first["density"]
+  nu = first["viscosity"]
+
+  p = FluidParams()
+  p.n = n
+  p.mass = rho0 * dx**3
+  p.rho0 = rho0
+  p.h = h
+  p.stiffness = rho0 * c * c / 7.0
+  p.nu = nu
+  p.alpha = first["artificial_viscosity"]
+  p.c = c
+  p.gamma = first["surface_tension"]
+  p.xsph = first["xsph"]
+  p.gravity = wp.vec3(*gravity)
+  lo, hi = np.asarray(domain[:3]), np.asarray(domain[3:])
+  p.lo, p.hi = wp.vec3(*lo), wp.vec3(*hi)
+
+  g = Grid()
+  dims = np.maximum(np.ceil((hi - lo) / h).astype(int), 1)
+  g.origin = wp.vec3(*lo)
+  g.inv_cell = 1.0 / h
+  g.nx, g.ny, g.nz = (int(v) for v in dims)
+  g.ncell = int(np.prod(dims))
+  if g.ncell * nworld >= 2**31 - 1:
+    raise ConfigError(
+      source, first_name, "domain", f"the fluid domain needs {g.ncell} grid cells per world; give a smaller 'domain' box"
+    )
+
+  t = wall_table(dx, h)
+  wt = WallTables()
+  wt.d0, wt.step = t.d0, t.step
+  wt.psi = wp.array(t.psi.astype(np.float32), dtype=float, device=device)
+  wt.dpsi = wp.array(t.dpsi.astype(np.float32), dtype=float, device=device)
+  wt.visc_n = wp.array(t.visc_n.astype(np.float32), dtype=float, device=device)
+  wt.visc_t = wp.array(t.visc_t.astype(np.float32), dtype=float, device=device)
+
+  gmag = float(np.linalg.norm(gravity))
+  nu_eff = nu + p.alpha * c * 0.5 * h / 10.0
+  bounds = {"sound": first["cfl"] * h / c, "viscosity": 0.125 * h * h / max(nu_eff, 1e-12)}
+  if gmag > 0:
+    bounds["gravity"] = 0.25 * math.sqrt(h / gmag)
+  return FluidModel(blocks, n, nworld, dx, p, g, wt, x0, bounds)
+
+
+class FluidSolver:
+  """Runs fluid substeps against the rigid colliders."""
+
+  def __init__(self, model: FluidModel, colliders: geometry.ColliderSet, device):
+    self.model = model
+    self.colliders = colliders
+    self.state = FluidState(model, device)
+    self.device = device
+
+  def substep(self, poses_now: ColliderPoses, poses_next: ColliderPoses, dt: float, health: Health, body_impulse):
+    m, s = self.model, self.state
+    N = m.n * m.nworld
+    dim = (m.nworld, m.n)
+    wp.launch(cell_keys, dim=dim, inputs=[m.grid, m.n, s.x], outputs=[s.keys, s.values], device=self.device)
+    wp.utils.radix_sort_pairs(s.keys, s.values, N)
+    s.cell_start.zero_()
+    s.cell_end.zero_()
+    wp.launch(cell_ranges, dim=N, inputs=[N, s.keys], outputs=[s.cell_start, s.cell_end], device=self.device)
+    wp.launch(
+      gather_sorted,
+      dim=N,
+      inputs=[s.values, s.x, s.v, s.pid],
+      outputs=[s.x_sorted, s.v_sorted, s.pid_sorted],
+      device=self.device,
+    )
+    cs = self.colliders
+    wp.launch(
+      density_pressure,
+      dim=dim,
+      inputs=[m.params, m.grid, m.walls, cs.colliders, cs.ncollider, poses_now, s.x_sorted, s.cell_start, s.cell_end],
+      outputs=[s.rho, s.p, s.normal],
+      device=self.device,
+    )
+    wp.launch(
+      forces_integrate,
+      dim=dim,
+      inputs=[
+        m.params, m.grid, m.walls, cs.colliders, cs.ncollider, dt,
+        poses_now, poses_next, s.x_sorted, s.v_sorted, s.pid_sorted, s.rho, s.p, s.normal,
+        s.cell_start, s.cell_end, health,
+      ],
+      outputs=[s.x, s.v, s.pid, body_impulse],
+      device=self.device,
+    )
+
+  def reset(self, mask: wp.array):
+    m, s = self.model, self.state
+    wp.launch(
+      reset_worlds, dim=(m.nworld, m.n), inputs=[m.n, mask, s.x0, s.v0], outputs=[s.x, s.v, s.pid], device=self.device
+    )
+
+  # host-side accessors (original particle order)
+  def _unsort(self, arr: wp.array) -> np.ndarray:
+    m = self.model
+    a = arr.numpy().reshape(m.nworld, m.n, -1)
+    pid = self.state.pid.numpy().reshape(m.nworld, m.n)
+    out = np.empty_like(a)
+    np.put_along_axis(out, pid[..., None], a, axis=1)
+    return out
+
+  def positions(self) -> np.ndarray:
+    return self._unsort(self.state.x)
+
+  def velocities(self) -> np.ndarray:
+    return self._unsort(self.state.v)
+
+  def set_velocities(self, v: np.ndarray):
+    m = self.model
+    v = np.broadcast_to(np.asarray(v, dtype=np.float32), (m.nworld, m.n, 3))
+    pid = self.state.pid.numpy().reshape(m.nworld, m.n)
+    sorted_v = np.take_along_axis(v, pid[..., None], axis=1).reshape(-1, 3)
+    self.state.v.assign(wp.array(sorted_v, dtype=wp.vec3, device=self.device))
+
+  def set_positions(self, x: np.ndarray):
+    m = self.model
+    x = np.broadcast_to(np.asarray(x, dtype=np.float32), (m.nworld, m.n, 3))
+    pid = self.state.pid.numpy().reshape(m.nworld, m.n)
+    sorted_x = np.take_along_axis(x, pid[..., None], axis=1).reshape(-1, 3)
+    self.state.x.assign(wp.array(sorted_x, dtype=wp.vec3, device=self.device))
+
+  def densities(self) -> np.ndarray:
+    """Density (kg/m^3) from the last substep, (nworld, n) in original order."""
+    return self._unsort(self.state.rho)[..., 0]
+
+  def pressures(self) -> np.ndarray:
+    """Pressure (Pa) from the last substep, (nworld, n) in original order."""
+    return self._unsort(self.state.p)[..., 0]

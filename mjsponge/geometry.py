@@ -1,0 +1,316 @@
+"""Signed distance to MuJoCo geoms and their per-substep kinematic poses.
+
+Sponge nodes and fluid particles see rigid geoms as boundaries. A geom's
+signed distance and outward normal are evaluated in the geom's own frame;
+meshes use their true triangles through a Warp BVH (so a concave bowl is
+concave), never their convex hull.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import mujoco
+import numpy as np
+import warp as wp
+
+GEOM_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+GEOM_SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
+GEOM_CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+GEOM_ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
+GEOM_CYLINDER = int(mujoco.mjtGeom.mjGEOM_CYLINDER)
+GEOM_BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
+GEOM_MESH = int(mujoco.mjtGeom.mjGEOM_MESH)
+
+SUPPORTED = (GEOM_PLANE, GEOM_SPHERE, GEOM_CAPSULE, GEOM_ELLIPSOID, GEOM_CYLINDER, GEOM_BOX, GEOM_MESH)
+
+
+@wp.struct
+class Colliders:
+  """Rigid geoms that fluid and sponge collide with (static per model).
+
+  Arrays have shape (ncollider,) unless noted.
+  """
+
+  geom: wp.array(dtype=int)  # MuJoCo geom id
+  body: wp.array(dtype=int)  # MuJoCo body id of the geom
+  rootbody: wp.array(dtype=int)  # root body id (cvel is taken about its subtree com)
+  gtype: wp.array(dtype=int)  # mjtGeom
+  size: wp.array(dtype=wp.vec3)  # MuJoCo geom_size
+  rbound: wp.array(dtype=float)  # bounding sphere radius about the geom centre (0 for planes)
+  mesh: wp.array(dtype=wp.uint64)  # Warp mesh id for meshes, else 0
+  friction: wp.array(dtype=float)  # sliding friction
+
+
+@wp.struct
+class ColliderPoses:
+  """Geom poses at one instant of a substep, shape (nworld, ncollider)."""
+
+  pos: wp.array2d(dtype=wp.vec3)
+  rot: wp.array2d(dtype=wp.mat33)
+  vel: wp.array2d(dtype=wp.vec3)  # linear velocity of the geom centre
+  omega: wp.array2d(dtype=wp.vec3)  # angular velocity (world frame)
+  com: wp.array2d(dtype=wp.vec3)  # the body's centre of mass, moved with the body
+
+
+@dataclasses.dataclass
+class ColliderSet:
+  """Host-side owner of the collider arrays and the Warp meshes they refer to."""
+
+  ncollider: int
+  colliders: Colliders
+  meshes: list  # keeps wp.Mesh objects alive
+  geom_ids: np.ndarray
+
+
+def collides_with_default(contype: int, conaffinity: int) -> bool:
+  """True if a geom would collide with one of contype = conaffinity = 1."""
+  return bool((contype & 1) or (conaffinity & 1))
+
+
+def build_colliders(mjm: mujoco.MjModel, device, exclude_bodies=()) -> ColliderSet:
+  ids, meshes, mesh_ids = [], [], []
+  mesh_cache = {}
+  for g in range(mjm.ngeom):
+    if not collides_with_default(int(mjm.geom_contype[g]), int(mjm.geom_conaffinity[g])):
+      continue
+    if int(mjm.geom_bodyid[g]) in exclude_bodies:
+      continue
+    t = int(mjm.geom_type[g])
+    if t not in SUPPORTED:
+      name = mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_GEOM, g) or f"#{g}"
+      warnings.warn(f"mjsponge: geom '{name}' of type {mujoco.mjtGeom(t).name} is not a boundary for fluid or sponge")
+      continue
+    mid = 0
+    if t == GEOM_MESH:
+      dataid = int(mjm.geom_dataid[g])
+      if dataid not in mesh_cache:
+        va, vn = mjm.mesh_vertadr[dataid], mjm.mesh_vertnum[dataid]
+        fa, fn = mjm.mesh_faceadr[dataid], mjm.mesh_facenum[dataid]
+        verts = np.asarray(mjm.mesh_vert[va : va + vn], dtype=np.float32)
+        faces = np.asarray(mjm.mesh_face[fa : fa + fn], dtype=np.int32).reshape(-1)
+        mesh = wp.Mesh(points=wp.array(verts, dtype=wp.vec3, device=device), indices=wp.array(faces, dtype=int, device=device))
+        meshes.append(mesh)
+        mesh_cache[dataid] = mesh.id
+      mid = mesh_cache[dataid]
+    ids.append(g)
+    mesh_ids.append(mid)
+  ids = np.asarray(ids, dtype=np.int32)
+  c = Colliders()
+  c.geom = wp.array(ids, dtype=int, device=device)
+  body = mjm.geom_bodyid[ids].astype(np.int32) if len(ids) else np.zeros(0, np.int32)
+  c.body = wp.array(body, dtype=int, device=device)
+  c.rootbody = wp.array(mjm.body_rootid[body].astype(np.int32), dtype=int, device=device)
+  c.gtype = wp.array(mjm.geom_type[ids].astype(np.int32), dtype=int, device=device)
+  c.size = wp.array(mjm.geom_size[ids].astype(np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+  rb = mjm.geom_rbound[ids].astype(np.float32)
+  rb[mjm.geom_type[ids] == GEOM_PLANE] = 0.0
+  c.rbound = wp.array(rb, dtype=float, device=device)
+  c.mesh = wp.array(np.asarray(mesh_ids, dtype=np.uint64), dtype=wp.uint64, device=device)
+  c.friction = wp.array(mjm.geom_friction[ids, 0].astype(np.float32), dtype=float, device=device)
+  return ColliderSet(len(ids), c, meshes, ids)
+
+
+def make_poses(nworld: int, ncollider: int, device) -> ColliderPoses:
+  p = ColliderPoses()
+  shape = (nworld, max(ncollider, 1))
+  p.pos = wp.zeros(shape, dtype=wp.vec3, device=device)
+  p.rot = wp.zeros(shape, dtype=wp.mat33, device=device)
+  p.vel = wp.zeros(shape, dtype=wp.vec3, device=device)
+  p.omega = wp.zeros(shape, dtype=wp.vec3, device=device)
+  p.com = wp.zeros(shape, dtype=wp.vec3, device=device)
+  return p
+
+
+@wp.func
+def rotation_from_omega(w: wp.vec3, t: float):
+  angle = wp.length(w) * t
+  if angle < 1.0e-9:
+    return wp.identity(3, dtype=float)
+  return wp.quat_to_matrix(wp.quat_from_axis_angle(wp.normalize(w), angle))
+
+
+@wp.kernel
+def extrapolate_poses(
+  # Model:
+  colliders: Colliders,
+  # Data in:
+  geom_xpos_in: wp.array2d(dtype=wp.vec3),
+  geom_xmat_in: wp.array2d(dtype=wp.mat33),
+  xipos_in: wp.array2d(dtype=wp.vec3),
+  subtree_com_in: wp.array2d(dtype=wp.vec3),
+  cvel_in: wp.array2d(dtype=wp.spatial_vector),
+  # In:
+  t: float,
+  # Out:
+  poses_out: ColliderPoses,
+):
+  """Geom poses t seconds after step1, moving rigidly with their body's velocity."""
+  worldid, cid = wp.tid()
+  g = colliders.geom[cid]
+  b = colliders.body[cid]
+  cv = cvel_in[worldid, b]
+  omega = wp.vec3(cv[0], cv[1], cv[2])
+  vlin = wp.vec3(cv[3], cv[4], cv[5])
+  ref = subtree_com_in[worldid, colliders.rootbody[cid]]
+  gpos = geom_xpos_in[worldid, g]
+  com = xipos_in[worldid, b]
+  vg = vlin + wp.cross(omega, gpos - ref)
+  vc = vlin + wp.cross(omega, com - ref)
+  rot = rotation_from_omega(omega, t)
+  # rotate about the body com: the geom centre swings around it
+  com_t = com + vc * t
+  poses_out.com[worldid, cid] = com_t
+  poses_out.pos[worldid, cid] = com_t + rot @ (gpos - com)
+  poses_out.rot[worldid, cid] = rot @ geom_xmat_in[worldid, g]
+  poses_out.vel[worldid, cid] = vg
+  poses_out.omega[worldid, cid] = omega
+
+
+@wp.func
+def _sd_box(p: wp.vec3, half: wp.vec3):
+  q = wp.vec3(wp.abs(p[0]) - half[0], wp.abs(p[1]) - half[1], wp.abs(p[2]) - half[2])
+  outside = wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0))
+  lo = wp.length(outside)
+  inside = wp.min(wp.max(q[0], wp.max(q[1], q[2])), 0.0)
+  n = wp.vec3(0.0)
+  if lo > 0.0:
+    n = wp.vec3(wp.sign(p[0]) * outside[0], wp.sign(p[1]) * outside[1], wp.sign(p[2]) * outside[2]) / lo
+  else:
+    # nearest face inside
+    if q[0] >= q[1] and q[0] >= q[2]:
+      n = wp.vec3(wp.sign(p[0]), 0.0, 0.0)
+    elif q[1] >= q[2]:
+      n = wp.vec3(0.0, wp.sign(p[1]), 0.0)
+    else:
+      n = wp.vec3(0.0, 0.0, wp.sign(p[2]))
+  return wp.vec4(lo + inside, n[0], n[1], n[2])
+
+
+@wp.func
+def _sd_cylinder(p: wp.vec3, r: float, hh: float):
+  rho = wp.sqrt(p[0] * p[0] + p[1] * p[1])
+  radial = wp.vec3(1.0, 0.0, 0.0)
+  if rho > 1.0e-9:
+    radial = wp.vec3(p[0] / rho, p[1] / rho, 0.0)
+  dr = rho - r
+  dz = wp.abs(p[2]) - hh
+  sz = wp.sign(p[2])
+  if dr > 0.0 and dz > 0.0:
+    l = wp.sqrt(dr * dr + dz * dz)
+    n = (radial * dr + wp.vec3(0.0, 0.0, sz * dz)) / l
+    return wp.vec4(l, n[0], n[1], n[2])
+  if dr > dz:
+    return wp.vec4(dr, radial[0], radial[1], radial[2])
+  return wp.vec4(dz, 0.0, 0.0, sz)
+
+
+@wp.func
+def geom_sdf_local(gtype: int, size: wp.vec3, mesh: wp.uint64, p: wp.vec3, max_dist: float):
+  """(signed distance, outward normal) of point p given in the geom frame."""
+  if gtype == 0:  # plane: the half-space z < 0 is solid
+    return wp.vec4(p[2], 0.0, 0.0, 1.0)
+  if gtype == 2:  # sphere
+    l = wp.length(p)
+    n = wp.vec3(0.0, 0.0, 1.0)
+    if l > 1.0e-9:
+      n = p / l
+    return wp.vec4(l - size[0], n[0], n[1], n[2])
+  if gtype == 3:  # capsule along z
+    z = wp.clamp(p[2], -size[1], size[1])
+    d = p - wp.vec3(0.0, 0.0, z)
+    l = wp.length(d)
+    n = wp.vec3(1.0, 0.0, 0.0)
+    if l > 1.0e-9:
+      n = d / l
+    return wp.vec4(l - size[0], n[0], n[1], n[2])
+  if gtype == 4:  # ellipsoid: first-order distance estimate, exact on the surface
+    q = wp.vec3(p[0] / size[0], p[1] / size[1], p[2] / size[2])
+    q2 = wp.vec3(q[0] / size[0], q[1] / size[1], q[2] / size[2])
+    k0 = wp.length(q)
+    k1 = wp.length(q2)
+    if k1 < 1.0e-12:
+      m = wp.min(size[0], wp.min(size[1], size[2]))
+      return wp.vec4(-m, 0.0, 0.0, 1.0)
+    n = q2 / k1
+    return wp.vec4(k0 * (k0 - 1.0) / k1, n[0], n[1], n[2])
+  if gtype == 5:  # cylinder along z
+    return _sd_cylinder(p, size[0], size[1])
+  if gtype == 6:
+    return _sd_box(p, size)
+  if gtype == 7:
+    mq = wp.mesh_query_point_sign_normal(mesh, p, max_dist)
+    if not mq.result:
+      return wp.vec4(max_dist, 0.0, 0.0, 1.0)
+    cp = wp.mesh_eval_position(mesh, mq.face, mq.u, mq.v)
+    dm = p - cp
+    lm = wp.length(dm)
+    nm = wp.mesh_eval_face_normal(mesh, mq.face)
+    if lm > 1.0e-6:
+      nm = dm * (mq.sign / lm)
+    return wp.vec4(mq.sign * lm, nm[0], nm[1], nm[2])
+  return wp.vec4(max_dist, 0.0, 0.0, 1.0)
+
+
+@wp.func
+def collider_sdf(colliders: Colliders, poses: ColliderPoses, worldid: int, cid: int, x: wp.vec3, max_dist: float):
+  """(signed distance, world-frame outward normal) of world point x to collider cid.
+
+  Returns distance >= max_dist without evaluating the shape when x is clearly far.
+  """
+  gpos = poses.pos[worldid, cid]
+  gtype = colliders.gtype[cid]
+  r = x - gpos
+  if gtype != 0:
+    if wp.length(r) > colliders.rbound[cid] + max_dist:
+      return wp.vec4(max_dist, 0.0, 0.0, 1.0)
+  rot = poses.rot[worldid, cid]
+  local = wp.transpose(rot) @ r
+  s = geom_sdf_local(gtype, colliders.size[cid], colliders.mesh[cid], local, max_dist)
+  n = rot @ wp.vec3(s[1], s[2], s[3])
+  return wp.vec4(s[0], n[0], n[1], n[2])
+
+
+@wp.func
+def collider_point_velocity(poses: ColliderPoses, worldid: int, cid: int, x: wp.vec3):
+  return poses.vel[worldid, cid] + wp.cross(poses.omega[worldid, cid], x - poses.pos[worldid, cid])
+
+
+@wp.kernel
+def clearance(
+  colliders: Colliders,
+  ncollider: int,
+  poses: ColliderPoses,
+  max_dist: float,
+  x_in: wp.array(dtype=wp.vec3),
+  dist_out: wp.array(dtype=float),
+):
+  """Smallest signed distance from each point to any collider (world 0's poses)."""
+  i = wp.tid()
+  d = max_dist
+  for cid in range(ncollider):
+    d = wp.min(d, collider_sdf(colliders, poses, 0, cid, x_in[i], max_dist)[0])
+  dist_out[i] = d
+
+
+def host_poses(cs: ColliderSet, mjd: mujoco.MjData, device) -> ColliderPoses:
+  """Collider poses of a host MjData (after kinematics), as a one-world ColliderPoses."""
+  p = make_poses(1, cs.ncollider, device)
+  if cs.ncollider:
+    ids = cs.geom_ids
+    body = cs.colliders.body.numpy()
+    p.pos = wp.array(mjd.geom_xpos[ids][None].astype(np.float32), dtype=wp.vec3, device=device)
+    p.rot = wp.array(mjd.geom_xmat[ids].reshape(1, -1, 3, 3).astype(np.float32), dtype=wp.mat33, device=device)
+    p.com = wp.array(mjd.xipos[body][None].astype(np.float32), dtype=wp.vec3, device=device)
+  return p
+
+
+def points_clearance(cs: ColliderSet, mjd: mujoco.MjData, points: np.ndarray, max_dist: float, device) -> np.ndarray:
+  if cs.ncollider == 0 or len(points) == 0:
+    return np.full(len(points), max_dist)
+  out = wp.zeros(len(points), dtype=float, device=device)
+  x = wp.array(points.astype(np.float32), dtype=wp.vec3, device=device)
+  poses = host_poses(cs, mjd, device)
+  wp.launch(clearance, dim=len(points), inputs=[cs.colliders, cs.ncollider, poses, max_dist, x], outputs=[out], device=device)
+  return out.numpy()

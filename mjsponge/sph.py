@@ -1,0 +1,128 @@
+"""SPH smoothing kernels and the wall tables derived from them.
+
+The cubic spline with support radius h is used throughout. Walls are treated
+as the continuation of the fluid's own particle lattice into the solid
+(PHYSICS.md section 4, signed-distance form of Akinci boundaries): their
+density, pressure and viscous contributions are functions of the distance to
+the wall alone, tabulated once at load by summing the kernel over that
+lattice, so they match what a fluid neighbour at the same place would give.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import warp as wp
+
+PI = 3.14159265358979
+
+
+@wp.func
+def cubic_w(r: float, h: float):
+  q = r / h
+  s = 8.0 / (PI * h * h * h)
+  if q <= 0.5:
+    return s * (6.0 * q * q * q - 6.0 * q * q + 1.0)
+  if q <= 1.0:
+    t = 1.0 - q
+    return 2.0 * s * t * t * t
+  return 0.0
+
+
+@wp.func
+def cubic_dw(r: float, h: float):
+  """dW/dr."""
+  q = r / h
+  s = 8.0 / (PI * h * h * h * h)
+  if q <= 0.5:
+    return s * (18.0 * q * q - 12.0 * q)
+  if q <= 1.0:
+    t = 1.0 - q
+    return -6.0 * s * t * t
+  return 0.0
+
+
+@wp.func
+def cohesion_c(r: float, h: float):
+  """Akinci et al. 2013 cohesion spline (both branches as published)."""
+  s = 32.0 / (PI * wp.pow(h, 9.0))
+  t = (h - r) * (h - r) * (h - r) * r * r * r
+  if r > 0.5 * h and r <= h:
+    return s * t
+  if r > 0.0 and r <= 0.5 * h:
+    return s * (2.0 * t - wp.pow(h, 6.0) / 64.0)
+  return 0.0
+
+
+def _np_w(r, h):
+  q = r / h
+  s = 8.0 / (np.pi * h**3)
+  return np.where(q <= 0.5, s * (6 * q**3 - 6 * q**2 + 1), np.where(q <= 1.0, 2 * s * (1 - q) ** 3, 0.0))
+
+
+def _np_dw(r, h):
+  q = r / h
+  s = 8.0 / (np.pi * h**4)
+  return np.where(q <= 0.5, s * (18 * q**2 - 12 * q), np.where(q <= 1.0, -6 * s * (1 - q) ** 2, 0.0))
+
+
+@dataclasses.dataclass
+class WallTable:
+  """Functions of the distance d to a wall, sampled on [d0, d0 + (n-1) step].
+
+  psi: wall volume fraction seen by a particle (wall density / rho0).
+  dpsi: d psi / d d (negative: the wall is denser closer in).
+  visc_n, visc_t: normal and tangential components of the viscous tensor
+    sum_b V_b W'(r) / (r (r^2 + eps)) x_ib x_ib^T (negative).
+  """
+
+  d0: float
+  step: float
+  psi: np.ndarray
+  dpsi: np.ndarray
+  visc_n: np.ndarray
+  visc_t: np.ndarray
+
+
+def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
+  dx = spacing
+  d0 = -0.5 * dx
+  ds = (h - d0) / (n - 1)
+  d = d0 + ds * np.arange(n)
+  reach = int(np.ceil(h / dx)) + 2
+  offs = (np.arange(4) + 0.5) / 4.0
+  ij = np.arange(-reach, reach + 1)
+  k = np.arange(0, int(np.ceil((h + dx) / dx)) + 2)
+  eps = 0.01 * (0.5 * h) ** 2
+  psi = np.zeros(n)
+  dpsi = np.zeros(n)
+  vn = np.zeros(n)
+  vt = np.zeros(n)
+  for ox in offs:
+    for oy in offs:
+      bx, by, bz = np.meshgrid((ij + ox) * dx, (ij + oy) * dx, -(k + 0.5) * dx, indexing="ij")
+      bx, by, bz = bx.ravel(), by.ravel(), bz.ravel()
+      for a, da in enumerate(d):
+        rz = da - bz
+        r = np.sqrt(bx**2 + by**2 + rz**2)
+        w = _np_w(r, h)
+        dw = _np_dw(r, h)
+        safe = np.maximum(r, 1e-12)
+        psi[a] += w.sum()
+        dpsi[a] += (dw * rz / safe).sum()
+        f = dw / (safe * (r**2 + eps))
+        vn[a] += (f * rz**2).sum()
+        vt[a] += (f * 0.5 * (bx**2 + by**2)).sum()
+  norm = dx**3 / len(offs) ** 2
+  return WallTable(d0, ds, psi * norm, dpsi * norm, vn * norm, vt * norm)
+
+
+@wp.func
+def table_lookup(table: wp.array(dtype=float), d0: float, step: float, d: float):
+  n = table.shape[0]
+  u = (d - d0) / step
+  u = wp.clamp(u, 0.0, float(n - 1) - 1.0e-4)
+  i = int(u)
+  f = u - float(i)
+  return table[i] * (1.0 - f) + table[i + 1] * f
