@@ -93,6 +93,9 @@ SPONGE_SPEC = (
   Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the fluid's)", 1, _nonnegative),
 )
 
+# Keys that every fluid block of a scene must share: the scene has one SPH material.
+FLUID_SHARED_KEYS = ("spacing", "density", "viscosity", "smoothing", "surface_tension", "artificial_viscosity", "xsph")
+
 FLUID_KEYS = tuple(k.name for k in FLUID_SPEC)
 SPONGE_KEYS = tuple(k.name for k in SPONGE_SPEC)
 
@@ -168,6 +171,24 @@ def require(cfg: dict, source: str, body: str, *names: str):
   for n in names:
     if cfg.get(n) is None:
       raise ConfigError(source, body, n, "is required")
+
+
+def check_shared_material(blocks, source: str):
+  """blocks: [(body name, config)] of every fluid block, in file order.
+
+  Raises ConfigError naming the first block whose FLUID_SHARED_KEYS differ from the first
+  block's (a missing required key is left to `require`).
+  """
+  if not blocks:
+    return
+  first_name, first = blocks[0]
+  for name, cfg in blocks[1:]:
+    for key in FLUID_SHARED_KEYS:
+      a, b = first.get(key), cfg.get(key)
+      if a is not None and b is not None and a != b:
+        raise ConfigError(
+          source, name, key, f"all fluid blocks share one material: '{first_name}' has {a}, this has {b}"
+        )
 
 
 def key_table(plugin: str) -> str:

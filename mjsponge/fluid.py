@@ -278,8 +278,10 @@ def forces_integrate(
             acc += st * kij
           if params.xsph > 0.0:
             vsmooth += (v_in[j] - vi) * (2.0 * m / (rhoi + rhoj) * cubic_w(d, h))
-  # walls: pressure from the wall's lattice, pressure mirrored onto it; the gradient of the
-  # union's share 1 - prod(1 - psi_k) weights each wall by the open share the others leave
+  # walls: the pressure force is the gradient of the fluid's energy with respect to the walls'
+  # share of its density (Akinci 2012: p_i / rho_i^2 once, no mirrored second term, which would not
+  # be conservative and makes water ring where walls meet); the gradient of the union's share
+  # 1 - prod(1 - psi_k) weights each wall by the open share the others leave
   open_all = wall_open_fraction(walls, colliders, poses_now, worldid, ncollider, xi, h)
   for cid in range(ncollider):
     s = collider_sdf(colliders, poses_now, worldid, cid, xi, h)
@@ -287,7 +289,7 @@ def forces_integrate(
       nrm = wp.vec3(s[1], s[2], s[3])
       others = open_all / wp.max(1.0 - table_lookup(walls.psi, walls.d0, walls.step, s[0]), 1.0e-3)
       dpsi = table_lookup(walls.dpsi, walls.d0, walls.step, s[0]) * others
-      aw = nrm * (-2.0 * pri * params.rho0 * dpsi)
+      aw = nrm * (-pri * params.rho0 * dpsi)
       acc += aw
       add_reaction(colliders, poses_now, worldid, cid, xi, -m * dt * aw, body_impulse_out)
   v = vi + acc * dt
@@ -425,27 +427,41 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
           source, name, key, f"all fluid blocks share one material: '{first_name}' has {first[key]}, this has {cfg[key]}"
         )
   dx = first["spacing"]
-  positions, blocks, height = [], [], 0.0
+  gravity = np.asarray(mjm.opt.gravity, dtype=float)
+  gmag = float(np.linalg.norm(gravity))
+  up = -gravity / gmag if gmag > 0 else np.array([0.0, 0.0, 1.0])
+  raw = []
   for name, bid, cfg, xpos, xmat in blocks_cfg:
     size = np.asarray(cfg["size"])
     counts = np.maximum(np.round(2 * size / dx).astype(int), 1)
     axes = [(np.arange(c) + 0.5) * dx - c * dx / 2 for c in counts]
     local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    world = local @ xmat.T + xpos
+    raw.append(local @ xmat.T + xpos)
+  height = max(float(np.ptp(w @ up)) + dx for w in raw)
+  c = sound_speed(first["sound_speed"], gravity, height)
+  rho0 = first["density"]
+  stiffness = rho0 * c * c / 7.0
+  positions, blocks = [], []
+  for (name, bid, cfg, xpos, xmat), world in zip(blocks_cfg, raw):
+    if gmag > 0:
+      # start in hydrostatic equilibrium: each particle's depth shrinks by rho0 / rho(depth) of
+      # the Tait law, so the column does not first fall and then ring acoustically for seconds
+      h_up = world @ up
+      top = h_up.max() + 0.5 * dx
+      depth = top - h_up
+      ratio = (1.0 + rho0 * gmag * depth / stiffness) ** (1.0 / 7.0)
+      world = world + np.outer(depth * (1.0 - 1.0 / ratio), up)
     # particles that would start inside a solid are not created (a body placed in the water)
     keep = geometry.points_clearance(colliders, mjd, world, dx, device) > 0.25 * dx
     world = world[keep]
     if len(world) == 0:
       raise ConfigError(source, name, "size", "every particle of the block starts inside a solid geom")
-    blocks.append(FluidBlock(name, sum(len(p) for p in positions), sum(len(p) for p in positions) + len(world), cfg))
+    start = sum(len(p) for p in positions)
+    blocks.append(FluidBlock(name, start, start + len(world), cfg))
     positions.append(world)
-    height = max(height, float(np.ptp(world[:, 2]) + dx))
   x0 = np.concatenate(positions)
   n = len(x0)
   h = first["smoothing"] * dx
-  gravity = np.asarray(mjm.opt.gravity, dtype=float)
-  c = sound_speed(first["sound_speed"], gravity, height)
-  rho0 = first["density"]
   nu = first["viscosity"]
 
   p = FluidParams()
@@ -453,7 +469,7 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
   p.mass = rho0 * dx**3
   p.rho0 = rho0
   p.h = h
-  p.stiffness = rho0 * c * c / 7.0
+  p.stiffness = stiffness
   p.nu = nu
   p.alpha = first["artificial_viscosity"]
   p.c = c
@@ -482,7 +498,6 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
   wt.visc_n = wp.array(t.visc_n.astype(np.float32), dtype=float, device=device)
   wt.visc_t = wp.array(t.visc_t.astype(np.float32), dtype=float, device=device)
 
-  gmag = float(np.linalg.norm(gravity))
   nu_eff = nu + p.alpha * c * 0.5 * h / 10.0
   bounds = {"sound": first["cfl"] * h / c, "viscosity": 0.125 * h * h / max(nu_eff, 1e-12)}
   if gmag > 0:

@@ -12,7 +12,7 @@ import re
 
 import mujoco
 
-from .config import PLUGIN_SPECS, ConfigError, parse_config
+from .config import PLUGIN_SPECS, ConfigError, check_shared_material, parse_config
 
 OUR_PLUGINS = tuple(PLUGIN_SPECS)
 
@@ -92,11 +92,17 @@ def extract_instances(spec: mujoco.MjSpec, source: str) -> list:
     if not bp.active:
       continue
     plugin = bp.plugin_name
-    raw = dict(bp.config or {})
-    if not plugin and bp.name in instances:  # <plugin instance="...">
+    if not plugin:  # <plugin instance="...">: the config lives on the instance
+      # (reading bp.config here crashes the mujoco 4.0.1 bindings: never touch it)
+      if bp.name not in instances:
+        continue
       plugin = instances[bp.name].plugin_name
+      if plugin not in OUR_PLUGINS:
+        continue
       raw = dict(instances[bp.name].config or {})
-    if plugin not in OUR_PLUGINS:
+    elif plugin in OUR_PLUGINS:
+      raw = dict(bp.config or {})
+    else:
       continue
     if not body.name:
       raise ConfigError(source, "(unnamed)", None, f"a body carrying {plugin} needs a name")
@@ -109,6 +115,8 @@ def extract_instances(spec: mujoco.MjSpec, source: str) -> list:
   names = [i.body for i in found]
   if len(set(names)) != len(names):
     raise ConfigError(source, names[0], None, "one body carries more than one mjsponge plugin")
+  # checked here too (not only when the fluid is built) so that the error comes before any device work
+  check_shared_material([(i.body, i.config) for i in found if i.plugin == "mjsponge.fluid"], source)
   return found
 
 

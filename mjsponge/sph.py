@@ -71,7 +71,7 @@ def _np_dw(r, h):
 class WallTable:
   """Functions of the distance d to a wall, sampled on [d0, d0 + (n-1) step].
 
-  psi: wall volume fraction seen by a particle (wall density / rho0).
+  psi: the wall's share of a particle's density (wall density / rho0), see wall_table.
   dpsi: d psi / d d (negative: the wall is denser closer in).
   visc_n, visc_t: normal and tangential components of the viscous tensor
     sum_b V_b W'(r) / (r (r^2 + eps)) x_ib x_ib^T (negative).
@@ -115,7 +115,30 @@ def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
         vn[a] += (f * rz**2).sum()
         vt[a] += (f * 0.5 * (bx**2 + by**2)).sum()
   norm = dx**3 / len(offs) ** 2
-  return WallTable(d0, ds, psi * norm, dpsi * norm, vn * norm, vt * norm)
+  psi, dpsi, vn, vt = psi * norm, dpsi * norm, vn * norm, vt * norm
+  # With the energy-consistent wall force (p_i / rho_i^2 once) the raw share psi pushes too
+  # weakly, and the first layer would sit over-compressed. The share is scaled by lam and shifted
+  # by s so that the fluid's rest lattice (layers at d_k = (k + 1/2) dx) is in equilibrium at
+  # the wall: its density is right at d = dx/2, lam psi(dx/2 + s) = psi(dx/2), and the wall
+  # carries the full pressure, sum_k lam |psi'(d_k + s)| dx = 1.
+  layers = (np.arange(int(np.ceil(h / dx)) + 1) + 0.5) * dx
+  rest = np.interp(0.5 * dx, d, psi)
+
+  def shifted(lam):
+    shift = np.interp(-rest / lam, -psi, d) - 0.5 * dx  # psi decreases with d
+    return shift, lam * dx * np.abs(np.interp(layers + shift, d, dpsi, right=0.0)).sum()
+
+  lo, hi = 1.0, 8.0
+  for _ in range(60):
+    lam = 0.5 * (lo + hi)
+    if shifted(lam)[1] < 1.0:
+      lo = lam
+    else:
+      hi = lam
+  shift = shifted(lam)[0]
+  psi_eff = lam * np.interp(d + shift, d, psi, right=0.0)
+  dpsi_eff = lam * np.interp(d + shift, d, dpsi, right=0.0)
+  return WallTable(d0, ds, psi_eff, dpsi_eff, vn, vt)
 
 
 @wp.func

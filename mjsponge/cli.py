@@ -1,0 +1,173 @@
+"""Command line interface: `mjsponge run SCENE`, `mjsponge keys` (also `python -m mjsponge`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Optional
+
+import mujoco
+import numpy as np
+
+from . import config
+from .simulation import Simulation, SimulationDiverged, load
+
+
+def step_for(sim: Simulation, seconds: float, progress: bool = True) -> tuple:
+  """Steps `sim` for about `seconds` simulated seconds with a tqdm progress bar.
+
+  Returns (MuJoCo steps taken, wall seconds). Ends with `sim.check()`, so a divergence in the
+  last steps raises SimulationDiverged here rather than going unnoticed.
+  """
+  from tqdm import tqdm  # pylint: disable=import-outside-toplevel
+
+  nstep = max(1, round(seconds / sim.timestep))
+  chunk = max(1, min(sim.check_every, nstep // 200))
+  done = 0
+  start = time.perf_counter()
+  with tqdm(total=nstep, unit="step", desc="simulating", disable=not progress, dynamic_ncols=True) as bar:
+    while done < nstep:
+      k = min(chunk, nstep - done)
+      sim.step(k)
+      done += k
+      bar.update(k)
+    sim.check()
+  return done, time.perf_counter() - start
+
+
+def free_bodies(mjm: mujoco.MjModel) -> list:
+  """[(body name, qpos address)] of every body with a free joint."""
+  out = []
+  for j in range(mjm.njnt):
+    if mjm.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+      b = int(mjm.jnt_bodyid[j])
+      name = mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_BODY, b) or f"body {b}"
+      out.append((name, int(mjm.jnt_qposadr[j])))
+  return out
+
+
+def summary(sim: Simulation, scene: str, nstep: int, wall: float, load_wall: Optional[float] = None) -> str:
+  """A short text report of a simulation's state after `nstep` steps that took `wall` seconds."""
+  sim_time = sim.time
+  lines = [
+    f"scene:      {scene}",
+    f"device:     {sim.device}",
+    f"nworld:     {sim.nworld}",
+  ]
+  if sim.fluids:
+    lines.append("particles:  " + ", ".join(f"{name} {view.count}" for name, view in sim.fluids.items()) + " (per world)")
+  else:
+    lines.append("particles:  none (no mjsponge.fluid block)")
+  lines.append(
+    f"substeps:   {sim.nsubstep} per MuJoCo step (substep {sim.substep_dt * 1e3:.4g} ms, step {sim.timestep * 1e3:.4g} ms)"
+  )
+  rate = f", {sim_time / wall:.2g}x real time" if wall > 0 else ""
+  load_text = f", load {load_wall:.1f} s" if load_wall is not None else ""
+  lines.append(f"wall time:  {wall:.2f} s for {nstep} steps{load_text}{rate}")
+  lines.append(f"sim time:   {sim_time:.4f} s")
+  over = f" (over {sim.nworld} worlds)" if sim.nworld > 1 else ""
+  for name, view in sim.fluids.items():
+    x, v, rho = view.positions(), view.velocities(), view.densities()
+    speed = np.linalg.norm(v, axis=-1)
+    lines.append(
+      f"fluid '{name}'{over}: speed mean {speed.mean():.4g} max {speed.max():.4g} m/s, "
+      f"density mean {rho.mean():.5g} kg/m^3, z lowest {x[..., 2].min():.4f} highest {x[..., 2].max():.4f} m"
+    )
+  bodies = free_bodies(sim.mj_model)
+  if bodies:
+    qpos = sim.data.qpos.numpy()[0]
+    world = " (world 0)" if sim.nworld > 1 else ""
+    for name, adr in bodies:
+      p = np.where(np.abs(qpos[adr : adr + 3]) < 5e-5, 0.0, qpos[adr : adr + 3])  # no "-0.0000"
+      lines.append(f"body '{name}'{world}: final position ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m")
+  return "\n".join(lines)
+
+
+def _positive_float(text: str) -> float:
+  try:
+    v = float(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+  if not v > 0 or v == float("inf"):
+    raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
+  return v
+
+
+def _positive_int(text: str) -> int:
+  try:
+    v = int(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+  if v < 1:
+    raise argparse.ArgumentTypeError(f"must be >= 1, got '{text}'")
+  return v
+
+
+def _error(msg) -> int:
+  text = str(msg)
+  if text.startswith("mjsponge: "):
+    text = text[len("mjsponge: ") :]
+  print(f"mjsponge: error: {text}", file=sys.stderr)
+  return 2
+
+
+def _cmd_run(args) -> int:
+  import warp as wp  # pylint: disable=import-outside-toplevel
+
+  wp.config.log_level = wp.LOG_WARNING  # keep Warp's per-module load lines out of the summary
+  if args.device is not None:
+    try:
+      wp.get_device(args.device)
+    except (ValueError, RuntimeError) as e:
+      return _error(f"device '{args.device}': {e}")
+  print(f"loading {args.scene} (the first load compiles kernels; they are cached afterwards)", file=sys.stderr)
+  start = time.perf_counter()
+  try:
+    sim = load(args.scene, nworld=args.nworld, device=args.device)
+  except (ValueError, FileNotFoundError) as e:  # ConfigError is a ValueError
+    return _error(e)
+  load_wall = time.perf_counter() - start
+  try:
+    nstep, wall = step_for(sim, args.seconds, progress=not args.no_progress)
+  except SimulationDiverged as e:
+    return _error(e)
+  except KeyboardInterrupt:
+    print("mjsponge: interrupted", file=sys.stderr)
+    return 130
+  print(summary(sim, args.scene, nstep, wall, load_wall))
+  return 0
+
+
+def _cmd_keys(args) -> int:
+  del args
+  for i, plugin in enumerate(config.PLUGIN_SPECS):
+    if i:
+      print()
+    print(f"### `{plugin}`\n")
+    print(config.key_table(plugin))
+  return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+  p = argparse.ArgumentParser(prog="mjsponge", description="Sponges and SPH water in MuJoCo Warp scenes.")
+  sub = p.add_subparsers(dest="command", metavar="COMMAND")
+  run = sub.add_parser("run", help="simulate an MJCF scene and print a summary")
+  run.add_argument("scene", metavar="SCENE", help="MJCF file")
+  run.add_argument("--seconds", type=_positive_float, default=1.0, help="simulated seconds (default 1.0)")
+  run.add_argument("--nworld", type=_positive_int, default=1, help="worlds simulated in parallel (default 1)")
+  run.add_argument("--device", default=None, help="Warp device: cpu, cuda, cuda:1 (default: CUDA if present)")
+  run.add_argument("--no-progress", action="store_true", help="no progress bar")
+  run.set_defaults(func=_cmd_run)
+  keys = sub.add_parser("keys", help="print the config keys of mjsponge.fluid and mjsponge.sponge")
+  keys.set_defaults(func=_cmd_keys)
+  return p
+
+
+def main(argv: Optional[list] = None) -> int:
+  parser = _parser()
+  args = parser.parse_args(argv)
+  if args.command is None:
+    parser.print_help(sys.stderr)
+    return 2
+  return args.func(args)

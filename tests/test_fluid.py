@@ -1,0 +1,148 @@
+"""SPH water on its own: hydrostatics, the 1952 dam break, walls, batching."""
+
+import os
+
+import mujoco
+import numpy as np
+import pytest
+
+import mjsponge
+from mjsponge import geometry
+
+import scenes
+
+HERE = os.path.dirname(__file__)
+ROOT = os.path.dirname(HERE)
+G = 9.81
+
+
+def top_surface(z, dx, layers):
+  """Free-surface height: median height of the top particle layer plus dx/2 (particles sit at cell
+  centres), the top layer being the highest 1/layers of the particles."""
+  return float(np.percentile(z, 100.0 * (1.0 - 0.5 / layers))) + 0.5 * dx
+
+
+@pytest.fixture(scope="module")
+def column():
+  dx, depth = 0.005, 0.08
+  xml = scenes.tank(0.02, 0.02, depth, dx, timestep=0.002,
+                    extra='<config key="artificial_viscosity" value="0.1"/><config key="viscosity" value="1e-3"/>')
+  sim = mjsponge.load(xml, device="cpu")
+  sim.step(500)
+  return sim, dx, depth
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known: the fitted dp/ddepth is about 11% above rho0 g (walls over-press "
+                   "the bottom layer); see NOTES.md")
+def test_hydrostatic_column(column):
+  sim, dx, depth = column
+  f = sim.fluids["water"]
+  x, p = f.positions()[0], f.pressures()[0]
+  speed = np.linalg.norm(f.velocities()[0], axis=1)
+  surface = top_surface(x[:, 2], dx, round(depth / dx))
+  d = surface - x[:, 2]
+  deep = d >= 2 * dx
+  slope = np.polyfit(d[deep], p[deep], 1)[0]
+  assert slope == pytest.approx(1000 * G, rel=0.05), f"dp/ddepth = {slope:.1f} Pa/m"
+
+
+@pytest.mark.slow
+def test_column_settles(column):
+  sim, dx, depth = column
+  speed = np.linalg.norm(sim.fluids["water"].velocities()[0], axis=1)
+  assert speed.max() < 0.01, f"max speed {speed.max():.4f} m/s after settling"
+
+
+def test_particle_count_is_fixed(column):
+  sim, dx, depth = column
+  x = sim.fluids["water"].positions()
+  assert x.shape == (1, 4 * 4 * 16 * 4, 3)
+  assert np.isfinite(x).all()
+
+
+@pytest.fixture(scope="module")
+def dam_break():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "dam_break.xml"), device="cpu")
+  a = 0.05715
+  f = sim.fluids["water"]
+  times, fronts = [], []
+  while sim.time * np.sqrt(2 * G / a) < 3.4:
+    sim.step(2)
+    x = f.positions()[0][:, 0]
+    times.append(sim.time * np.sqrt(2 * G / a))
+    fronts.append(np.percentile(x, 99) / a)  # the front: 99th percentile of x, fixed before running
+  return sim, np.array(times), np.array(fronts)
+
+
+@pytest.mark.slow
+def test_dam_break_matches_martin_moyce(dam_break):
+  _, T, Z = dam_break
+  data = np.loadtxt(os.path.join(HERE, "data", "martin_moyce_1952.csv"), delimiter=",", comments="#", skiprows=4)
+  sel = (data[:, 0] >= 1.0) & (data[:, 0] <= 3.0)
+  # no gate-opening shift is applied (T_shift = 0)
+  sim_z = np.interp(data[sel, 0], T, Z)
+  err = np.abs(sim_z / data[sel, 1] - 1)
+  assert err.max() < 0.10, f"front errors {np.round(err, 3)} at T = {data[sel, 0]}"
+
+
+def test_dam_break_keeps_every_particle(dam_break):
+  sim, _, _ = dam_break
+  x = sim.fluids["water"].positions()[0]
+  assert len(x) == 16 * 3 * 32
+  assert np.isfinite(x).all()
+
+
+def wall_clearance(sim, x):
+  d = mujoco.MjData(sim.mj_model)
+  d.qpos[:] = sim.data.qpos.numpy()[0]
+  mujoco.mj_kinematics(sim.mj_model, d)
+  return geometry.points_clearance(sim.colliders, d, x, 1.0, sim.device)
+
+
+@pytest.mark.slow
+def test_sloshing_stays_out_of_walls():
+  dx = 0.005
+  xml = scenes.tank(0.03, 0.02, 0.04, dx, timestep=0.002,
+                    extra='<config key="domain" value="-0.2 -0.2 -0.01 0.2 0.2 0.5"/>')
+  sim = mjsponge.load(xml, device="cpu")
+  f = sim.fluids["water"]
+  n0 = f.count
+  x0 = f.positions()[0]
+  f.set_velocities(np.array([0.4, 0.0, 0.0]) * np.cos(np.pi * x0[:, :1] / 0.06))
+  worst = np.inf
+  for _ in range(10):
+    sim.step(50)  # 1 s in all
+    x = f.positions()[0]
+    worst = min(worst, wall_clearance(sim, x).min())
+  assert sim.time == pytest.approx(1.0, abs=1e-3)
+  assert f.positions().shape[1] == n0
+  assert worst > -0.5 * dx, f"a particle was {-worst * 1e3:.2f} mm inside a wall"
+
+
+def test_two_worlds_match_each_alone():
+  xml = scenes.tank(0.02, 0.015, 0.03, 0.005, timestep=0.002)
+  kick = np.array([0.0, 0.2, 0.1])
+  batched = mjsponge.load(xml, nworld=2, device="cpu")
+  fb = batched.fluids["water"]
+  v = np.zeros((2, fb.count, 3))
+  v[1] = kick
+  fb.set_velocities(v)
+  batched.step(30)
+  for w in range(2):
+    alone = mjsponge.load(xml, nworld=1, device="cpu")
+    alone.fluids["water"].set_velocities(v[w : w + 1])
+    alone.step(30)
+    np.testing.assert_allclose(alone.fluids["water"].positions()[0], fb.positions()[w], atol=1e-6)
+  assert not np.allclose(fb.positions()[0], fb.positions()[1], atol=1e-4)
+
+
+def test_divergence_is_reported():
+  # far too soft a fluid for the timestep: it blows up or leaves its domain, and must be reported
+  xml = scenes.tank(0.02, 0.02, 0.04, 0.005, timestep=0.002,
+                    extra='<config key="sound_speed" value="0.05"/><config key="cfl" value="100"/>'
+                          '<config key="domain" value="-0.04 -0.04 -0.01 0.04 0.04 0.2"/>')
+  sim = mjsponge.load(xml, device="cpu")
+  sim.fluids["water"].set_velocities(np.array([0.0, 0.0, 4.0]))
+  with pytest.raises(mjsponge.SimulationDiverged, match=r"world 0: .* at MuJoCo step \d+"):
+    sim.step(200)

@@ -1,0 +1,126 @@
+"""Water pushing on MuJoCo bodies: buoyancy, righting torque, sinking, Newton's third law."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import mjsponge
+
+import scenes
+
+DX = 0.005
+HALF_Z = 0.0125
+
+
+def surface_far_from(x, xc, dx, layers):
+  far = np.abs(x[:, 0] - xc) > 0.035
+  return float(np.percentile(x[far, 2], 100.0 * (1.0 - 0.5 / layers))) + 0.5 * dx
+
+
+@pytest.fixture(scope="module")
+def floating():
+  """World 0: a 2:2:1 box of density 500 dropped flat; world 1: the same box tilted by 20 degrees."""
+  body = scenes.box_body("floater", "0 0 0.0545", f"0.025 0.025 {HALF_Z}", 500)
+  xml = scenes.tank(0.06, 0.04, 0.04, DX, bodies=body, timestep=0.0005,
+                    extra='<config key="artificial_viscosity" value="0.05"/>'
+                          '<config key="domain" value="-0.08 -0.06 -0.01 0.08 0.06 0.3"/>')
+  sim = mjsponge.load(xml, nworld=2, device="cpu")
+  q = sim.data.qpos.numpy()
+  a = np.radians(20.0)
+  q[1, 3:7] = [np.cos(a / 2), np.sin(a / 2), 0.0, 0.0]
+  q[1, 2] += 0.006  # the tilted box's corner starts above the water too
+  sim.data.qpos.assign(q)
+  sim.step(1600)  # 0.8 s to settle
+  samples = []
+  for _ in range(8):  # then average 0.4 s
+    sim.step(100)
+    q = sim.data.qpos.numpy()
+    x = sim.fluids["water"].positions()
+    sub = [(surface_far_from(x[w], q[w, 0], DX, 8) - (q[w, 2] - HALF_Z)) / (2 * HALF_Z) for w in range(2)]
+    tilt = [np.degrees(2 * np.arccos(min(1.0, abs(q[w, 3])))) for w in range(2)]
+    samples.append(sub + tilt)
+  return np.array(samples)
+
+
+@pytest.mark.slow
+def test_light_box_floats_half_submerged(floating):
+  sub = floating[:, 0].mean()
+  assert sub == pytest.approx(0.5, abs=0.05), f"submerged fraction {sub:.3f}"
+
+
+@pytest.mark.slow
+def test_tilted_box_turns_upright(floating):
+  tilt = floating[:, 3].mean()
+  assert tilt < 5.0, f"still tilted by {tilt:.1f} degrees (released at 20)"
+
+
+@pytest.mark.slow
+def test_heavy_box_sinks_to_the_bottom():
+  body = scenes.box_body("sinker", "0 0 0.058", "0.02 0.02 0.01", 2000)
+  xml = scenes.tank(0.05, 0.04, 0.04, DX, bodies=body, timestep=0.0005,
+                    extra='<config key="domain" value="-0.08 -0.06 -0.01 0.08 0.06 0.4"/>')
+  sim = mjsponge.load(xml, device="cpu")
+  sim.step(1200)
+  z_bottom = sim.data.qpos.numpy()[0, 2] - 0.01
+  assert z_bottom < 0.1 * DX, f"box bottom still {z_bottom * 1e3:.1f} mm above the floor"
+
+
+CLOSED_BOX = """
+<mujoco>
+  <extension><plugin plugin="mjsponge.fluid"/></extension>
+  <option timestep="0.001" gravity="0 0 0"/>
+  <worldbody>
+    <body name="box" pos="0 0 0.1">
+      <freejoint/>
+      <geom type="box" pos="-0.035 0 0" size="0.005 0.04 0.04" density="500"/>
+      <geom type="box" pos="0.035 0 0" size="0.005 0.04 0.04" density="500"/>
+      <geom type="box" pos="0 -0.035 0" size="0.03 0.005 0.04" density="500"/>
+      <geom type="box" pos="0 0.035 0" size="0.03 0.005 0.04" density="500"/>
+      <geom type="box" pos="0 0 -0.035" size="0.03 0.03 0.005" density="500"/>
+      <geom type="box" pos="0 0 0.035" size="0.03 0.03 0.005" density="500"/>
+    </body>
+    <body name="water" pos="0 0 0.1">
+      <plugin plugin="mjsponge.fluid">
+        <config key="size" value="0.02 0.02 0.02"/>
+        <config key="spacing" value="0.005"/>
+        <config key="sound_speed" value="8"/>
+      </plugin>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def total_momentum(sim):
+  f = sim.fluids["water"]
+  x, v = f.positions()[0], f.velocities()[0]
+  m = f.particle_mass
+  p = m * v.sum(0)
+  L = m * np.cross(x, v).sum(0)
+  d = mujoco.MjData(sim.mj_model)
+  d.qpos[:] = sim.data.qpos.numpy()[0]
+  d.qvel[:] = sim.data.qvel.numpy()[0]
+  mujoco.mj_forward(sim.mj_model, d)
+  mujoco.mj_subtreeVel(sim.mj_model, d)
+  b = 1
+  mass = sim.mj_model.body_subtreemass[b]
+  com, vcom = d.subtree_com[b], d.subtree_linvel[b]
+  p = p + mass * vcom
+  L = L + d.subtree_angmom[b] + mass * np.cross(com, vcom)
+  return p, L
+
+
+@pytest.mark.slow
+def test_newtons_third_law_in_a_closed_box():
+  sim = mjsponge.load(CLOSED_BOX, device="cpu")
+  f = sim.fluids["water"]
+  x = f.positions()[0]
+  spin = np.cross(np.array([0.0, 0.0, 8.0]), x - np.array([0.0, 0.0, 0.1]))
+  f.set_velocities(np.array([0.3, 0.1, 0.0]) + spin)
+  p0, L0 = total_momentum(sim)
+  sim.step(200)
+  p1, L1 = total_momentum(sim)
+  box_v = sim.data.qvel.numpy()[0, :3]
+  assert np.linalg.norm(box_v) > 0.05, "the water never pushed the box"
+  assert np.linalg.norm(p1 - p0) < 0.01 * np.linalg.norm(p0), f"linear momentum {p0} -> {p1}"
+  assert np.linalg.norm(L1 - L0) < 0.01 * np.linalg.norm(L0), f"angular momentum {L0} -> {L1}"
