@@ -60,9 +60,12 @@ def test_heavy_box_sinks_to_the_bottom():
   xml = scenes.tank(0.05, 0.04, 0.04, DX, bodies=body, timestep=0.0005,
                     extra='<config key="domain" value="-0.08 -0.06 -0.01 0.08 0.06 0.4"/>')
   sim = mjsponge.load(xml, device="cpu")
+  z0 = sim.data.qpos.numpy()[0, 2] - 0.01
   sim.step(1200)
   z_bottom = sim.data.qpos.numpy()[0, 2] - 0.01
-  assert z_bottom < 0.1 * DX, f"box bottom still {z_bottom * 1e3:.1f} mm above the floor"
+  # SPH resolves no film thinner than a particle: the box may rest on one particle layer
+  assert z0 > 0.04, "the box must start above the water"
+  assert z_bottom < DX, f"box bottom still {z_bottom * 1e3:.1f} mm above the floor"
 
 
 CLOSED_BOX = """
