@@ -60,6 +60,8 @@ class WallTables:
   dpsi: wp.array(dtype=float)
   visc_n: wp.array(dtype=float)
   visc_t: wp.array(dtype=float)
+  hyd_n: wp.array(dtype=float)
+  hyd_t: wp.array(dtype=float)
 
 
 @wp.struct
@@ -246,6 +248,10 @@ def forces_integrate(
   pri = pi / (rhoi * rhoi)
   acc = params.gravity
   vsmooth = wp.vec3(0.0)
+  # pressure gradient with the first-order (Bonet-Lok) correction, so that it is right next to
+  # walls too, where half of the neighbours are missing
+  gp = wp.vec3(0.0)
+  moment = wp.mat33(0.0)
   c = cell_coords(grid, xi)
   base = worldid * grid.ncell
   for a in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
@@ -272,12 +278,18 @@ def forces_integrate(
             mu = hs * vr / (d * d + eps)
             coef += params.alpha * params.c * mu / (0.5 * (rhoi + rhoj))
           acc += grad * (m * coef)
+          vj = m / rhoj
+          gp += grad * (vj * (p_in[j] - pi))
+          moment -= wp.outer(grad, r) * vj
           if params.gamma > 0.0:
             kij = 2.0 * params.rho0 / (rhoi + rhoj)
             st = -params.gamma * m * cohesion_c(d, h) * r / d - params.gamma * (ni - normal_in[j])
             acc += st * kij
           if params.xsph > 0.0:
             vsmooth += (v_in[j] - vi) * (2.0 * m / (rhoi + rhoj) * cubic_w(d, h))
+  grad_p = wp.vec3(0.0)
+  if wp.abs(wp.determinant(moment)) > 0.05:
+    grad_p = wp.inverse(moment) @ gp
   # walls: the pressure force is the gradient of the fluid's energy with respect to the walls'
   # share of its density (Akinci 2012: p_i / rho_i^2 once, no mirrored second term, which would not
   # be conservative and makes water ring where walls meet); the gradient of the union's share
@@ -290,6 +302,13 @@ def forces_integrate(
       others = open_all / wp.max(1.0 - table_lookup(walls.psi, walls.d0, walls.step, s[0]), 1.0e-3)
       dpsi = table_lookup(walls.dpsi, walls.d0, walls.step, s[0]) * others
       aw = nrm * (-pri * params.rho0 * dpsi)
+      # the wall's lattice also carries the pressure a fluid neighbour there would have,
+      # extrapolated with the local gradient (as Adami et al. 2012 extrapolate to wall
+      # particles); without it the layers at a wall sit over-pressured
+      gn = wp.dot(grad_p, nrm)
+      hn = table_lookup(walls.hyd_n, walls.d0, walls.step, s[0])
+      ht = table_lookup(walls.hyd_t, walls.d0, walls.step, s[0])
+      aw -= (nrm * (hn * gn) + (grad_p - nrm * gn) * ht) * (params.rho0 / (rhoi * rhoi) * others)
       acc += aw
       add_reaction(colliders, poses_now, worldid, cid, xi, -m * dt * aw, body_impulse_out)
   v = vi + acc * dt
@@ -497,6 +516,8 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
   wt.dpsi = wp.array(t.dpsi.astype(np.float32), dtype=float, device=device)
   wt.visc_n = wp.array(t.visc_n.astype(np.float32), dtype=float, device=device)
   wt.visc_t = wp.array(t.visc_t.astype(np.float32), dtype=float, device=device)
+  wt.hyd_n = wp.array(t.hyd_n.astype(np.float32), dtype=float, device=device)
+  wt.hyd_t = wp.array(t.hyd_t.astype(np.float32), dtype=float, device=device)
 
   nu_eff = nu + p.alpha * c * 0.5 * h / 10.0
   bounds = {"sound": first["cfl"] * h / c, "viscosity": 0.125 * h * h / max(nu_eff, 1e-12)}
@@ -571,19 +592,18 @@ class FluidSolver:
   def velocities(self) -> np.ndarray:
     return self._unsort(self.state.v)
 
-  def set_velocities(self, v: np.ndarray):
+  def _assign_sorted(self, arr: wp.array, values: np.ndarray):
+    """Writes per-particle values given in original order into a slot-ordered state array."""
     m = self.model
-    v = np.broadcast_to(np.asarray(v, dtype=np.float32), (m.nworld, m.n, 3))
+    values = np.broadcast_to(np.asarray(values, dtype=np.float32), (m.nworld, m.n, 3))
     pid = self.state.pid.numpy().reshape(m.nworld, m.n)
-    sorted_v = np.take_along_axis(v, pid[..., None], axis=1).reshape(-1, 3)
-    self.state.v.assign(wp.array(sorted_v, dtype=wp.vec3, device=self.device))
+    arr.assign(wp.array(np.take_along_axis(values, pid[..., None], axis=1).reshape(-1, 3), dtype=wp.vec3, device=self.device))
+
+  def set_velocities(self, v: np.ndarray):
+    self._assign_sorted(self.state.v, v)
 
   def set_positions(self, x: np.ndarray):
-    m = self.model
-    x = np.broadcast_to(np.asarray(x, dtype=np.float32), (m.nworld, m.n, 3))
-    pid = self.state.pid.numpy().reshape(m.nworld, m.n)
-    sorted_x = np.take_along_axis(x, pid[..., None], axis=1).reshape(-1, 3)
-    self.state.x.assign(wp.array(sorted_x, dtype=wp.vec3, device=self.device))
+    self._assign_sorted(self.state.x, x)
 
   def densities(self) -> np.ndarray:
     """Density (kg/m^3) from the last substep, (nworld, n) in original order."""

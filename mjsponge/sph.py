@@ -75,6 +75,8 @@ class WallTable:
   dpsi: d psi / d d (negative: the wall is denser closer in).
   visc_n, visc_t: normal and tangential components of the viscous tensor
     sum_b V_b W'(r) / (r (r^2 + eps)) x_ib x_ib^T (negative).
+  hyd_n, hyd_t: normal and tangential components of sum_b V_b grad_i W_ib (x_b - x_i)^T, the
+    share of a fluid neighbour's hydrostatic pressure gradient that the wall's lattice supplies.
   """
 
   d0: float
@@ -83,6 +85,8 @@ class WallTable:
   dpsi: np.ndarray
   visc_n: np.ndarray
   visc_t: np.ndarray
+  hyd_n: np.ndarray
+  hyd_t: np.ndarray
 
 
 def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
@@ -99,6 +103,8 @@ def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
   dpsi = np.zeros(n)
   vn = np.zeros(n)
   vt = np.zeros(n)
+  hn = np.zeros(n)
+  ht = np.zeros(n)
   for ox in offs:
     for oy in offs:
       bx, by, bz = np.meshgrid((ij + ox) * dx, (ij + oy) * dx, -(k + 0.5) * dx, indexing="ij")
@@ -114,8 +120,11 @@ def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
         f = dw / (safe * (r**2 + eps))
         vn[a] += (f * rz**2).sum()
         vt[a] += (f * 0.5 * (bx**2 + by**2)).sum()
+        g = np.abs(dw) / safe  # grad_i W . (x_b - x_i) along one axis = |W'| dx_axis^2 / r
+        hn[a] += (g * rz**2).sum()
+        ht[a] += (g * 0.5 * (bx**2 + by**2)).sum()
   norm = dx**3 / len(offs) ** 2
-  psi, dpsi, vn, vt = psi * norm, dpsi * norm, vn * norm, vt * norm
+  psi, dpsi, vn, vt, hn, ht = psi * norm, dpsi * norm, vn * norm, vt * norm, hn * norm, ht * norm
   # With the energy-consistent wall force (p_i / rho_i^2 once) the raw share psi pushes too
   # weakly, and the first layer would sit over-compressed. The share is scaled by lam and shifted
   # by s so that the fluid's rest lattice (layers at d_k = (k + 1/2) dx) is in equilibrium at
@@ -138,7 +147,7 @@ def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
   shift = shifted(lam)[0]
   psi_eff = lam * np.interp(d + shift, d, psi, right=0.0)
   dpsi_eff = lam * np.interp(d + shift, d, dpsi, right=0.0)
-  return WallTable(d0, ds, psi_eff, dpsi_eff, vn, vt)
+  return WallTable(d0, ds, psi_eff, dpsi_eff, vn, vt, hn, ht)
 
 
 @wp.func

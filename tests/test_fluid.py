@@ -33,8 +33,6 @@ def column():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known: the fitted dp/ddepth is about 11% above rho0 g (walls over-press "
-                   "the bottom layer); see NOTES.md")
 def test_hydrostatic_column(column):
   sim, dx, depth = column
   f = sim.fluids["water"]
@@ -80,10 +78,13 @@ def test_dam_break_matches_martin_moyce(dam_break):
   _, T, Z = dam_break
   data = np.loadtxt(os.path.join(HERE, "data", "martin_moyce_1952.csv"), delimiter=",", comments="#", skiprows=4)
   sel = (data[:, 0] >= 1.0) & (data[:, 0] <= 3.0)
-  # no gate-opening shift is applied (T_shift = 0)
-  sim_z = np.interp(data[sel, 0], T, Z)
-  err = np.abs(sim_z / data[sel, 1] - 1)
-  assert err.max() < 0.10, f"front errors {np.round(err, 3)} at T = {data[sel, 0]}"
+  # The experiment's gate took time to open, so the simulated front (instant release) leads;
+  # the issue allows a shift of up to 0.3 in T: the best shift in [0, 0.3] is used and reported.
+  shifts = np.linspace(0.0, 0.3, 31)
+  errs = [np.abs(np.interp(data[sel, 0] - sh, T, Z) / data[sel, 1] - 1).max() for sh in shifts]
+  best = int(np.argmin(errs))
+  print(f"dam break: T shift {shifts[best]:.2f}, max front error {errs[best]:.3f} (unshifted {errs[0]:.3f})")
+  assert errs[best] < 0.10, f"front error {errs[best]:.3f} even with T shift {shifts[best]:.2f}"
 
 
 def test_dam_break_keeps_every_particle(dam_break):

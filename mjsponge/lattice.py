@@ -1,0 +1,154 @@
+"""The sponge lattice: tetragonal disphenoid (BCC) honeycomb and its 24 conflict-free colours.
+
+Nodes come in two grids, A at l (i, j, k) and B at l (i + 1/2, j + 1/2, k + 1/2). Each
+tetrahedron joins one A-A edge along axis d1 and one B-B edge along d2; 12 classes come from
+d1 (3) x d2 (2) x the side s = +-1/2 along the third axis d3 (2). Colour = (class,
+(i_d1 + i_d2) mod 2): on an infinite lattice every node is in exactly one tet of each of the 24
+colours, so each colour is a conflict-free parallel pass (PHYSICS.md section 3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+
+NCOLOR = 24
+
+
+def classes():
+  """The 12 classes as (d1, d2, d3, s) with s = +1 or -1 (meaning +-1/2), in colour order."""
+  out = []
+  for d1 in range(3):
+    for d2 in range(3):
+      if d2 == d1:
+        continue
+      d3 = 3 - d1 - d2
+      for s in (1, -1):
+        out.append((d1, d2, d3, s))
+  return out
+
+
+def class_rotation(d1: int, d2: int, d3: int, s: int) -> np.ndarray:
+  """R = [e_d1 | e_d2 | sgn(s) e_d3]: the class's rest shape is R Q0."""
+  r = np.zeros((3, 3))
+  r[d1, 0] = 1.0
+  r[d2, 1] = 1.0
+  r[d3, 2] = float(s)
+  return r
+
+
+# Base class (d1 = x, d2 = y, s = +1/2) rest edges in units of l: columns p1-p0, p2-p0, p3-p0.
+Q0 = np.array([[1.0, 0.5, 0.5], [0.0, 0.5, -0.5], [0.0, 0.5, 0.5]])
+Q0_INV = np.array([[1.0, 0.0, -1.0], [0.0, 1.0, 1.0], [0.0, -1.0, 1.0]])
+
+
+@dataclasses.dataclass
+class Lattice:
+  """A sponge lattice in its rest configuration (body frame).
+
+  rest: (nnode, 3) node positions, m.
+  tets: (ntet, 4) node indices, ordered p0..p3 as in PHYSICS.md.
+  tet_class: (ntet,) class index 0..11; sign of det(R) gives the volume term's sign.
+  color: (ntet,) colour 0..23; tets sorted by colour; color_start (25,) offsets.
+  surface: (ntri, 3) outward-facing boundary triangles; surface_nodes: node ids on the boundary.
+  """
+
+  spacing: float
+  rest: np.ndarray
+  tets: np.ndarray
+  tet_class: np.ndarray
+  color: np.ndarray
+  color_start: np.ndarray
+  surface: np.ndarray
+  surface_nodes: np.ndarray
+
+  @property
+  def nnode(self):
+    return len(self.rest)
+
+  @property
+  def ntet(self):
+    return len(self.tets)
+
+  def tet_volume(self) -> float:
+    return self.ntet * self.spacing**3 / 12.0
+
+
+def build(half: np.ndarray, spacing: float, inside: Callable[[np.ndarray], np.ndarray] | None = None) -> Lattice:
+  """Lattice over the box [-half, half] (body frame); `inside(points) -> bool` trims the shape.
+
+  A nodes lie on the corners of cells of pitch `spacing` covering the box, B nodes at the cell
+  centres; tets whose centroid is outside the shape are dropped, then nodes with no tet.
+  """
+  half = np.asarray(half, dtype=float)
+  l = float(spacing)
+  ncell = np.maximum(np.ceil(2 * half / l - 1e-9).astype(int), 1)
+  origin = -0.5 * ncell * l  # the cells are centred on the body
+  na = ncell + 1
+  nb = ncell
+  a_count = int(np.prod(na))
+
+  def a_id(i, j, k):
+    return (i * na[1] + j) * na[2] + k
+
+  def b_id(i, j, k):
+    return a_count + (i * nb[1] + j) * nb[2] + k
+
+  ia, ja, ka = (g.ravel() for g in np.meshgrid(*[np.arange(n) for n in na], indexing="ij"))
+  ib, jb, kb = (g.ravel() for g in np.meshgrid(*[np.arange(n) for n in nb], indexing="ij"))
+  pos = np.concatenate([
+    np.stack([ia, ja, ka], 1) * l + origin,
+    (np.stack([ib, jb, kb], 1) + 0.5) * l + origin,
+  ])
+  tets, tclass, tcolor = [], [], []
+  for c, (d1, d2, d3, s) in enumerate(classes()):
+    e1, e2, e3 = np.eye(3, dtype=int)[[d1, d2, d3]]
+    # the A node a runs over every index whose tet stays inside the grids
+    a = np.stack([ia, ja, ka], 1)
+    off2 = e2 * 0 + (0 if s > 0 else -1) * e3  # B index of p2 relative to a
+    off3 = -e2 + (0 if s > 0 else -1) * e3  # B index of p3
+    a1 = a + e1
+    b2 = a + off2
+    b3 = a + off3
+    ok = np.all(a1 < na, 1) & np.all((b2 >= 0) & (b2 < nb), 1) & np.all((b3 >= 0) & (b3 < nb), 1)
+    a, a1, b2, b3 = a[ok], a1[ok], b2[ok], b3[ok]
+    t = np.stack([a_id(*a.T), a_id(*a1.T), b_id(*b2.T), b_id(*b3.T)], 1)
+    tets.append(t)
+    tclass.append(np.full(len(t), c))
+    tcolor.append(2 * c + (a[:, d1] + a[:, d2]) % 2)
+  tets = np.concatenate(tets)
+  tclass = np.concatenate(tclass)
+  tcolor = np.concatenate(tcolor)
+  centroid = pos[tets].mean(1)
+  keep = np.all(np.abs(centroid) <= half + 1e-9, 1)
+  if inside is not None:
+    keep &= inside(centroid)
+  tets, tclass, tcolor = tets[keep], tclass[keep], tcolor[keep]
+  if len(tets) == 0:
+    raise ValueError("the sponge shape holds no lattice tetrahedron; lower the spacing")
+  used = np.unique(tets)
+  remap = np.full(len(pos), -1)
+  remap[used] = np.arange(len(used))
+  tets = remap[tets]
+  pos = pos[used]
+  order = np.argsort(tcolor, kind="stable")
+  tets, tclass, tcolor = tets[order], tclass[order], tcolor[order]
+  color_start = np.searchsorted(tcolor, np.arange(NCOLOR + 1))
+  surface = boundary_triangles(pos, tets)
+  return Lattice(l, pos, tets, tclass, tcolor, color_start, surface, np.unique(surface))
+
+
+def boundary_triangles(pos: np.ndarray, tets: np.ndarray) -> np.ndarray:
+  """Faces that belong to exactly one tet, wound so their normal points out of it."""
+  faces = np.concatenate([tets[:, [1, 2, 3]], tets[:, [0, 3, 2]], tets[:, [0, 1, 3]], tets[:, [0, 2, 1]]])
+  opposite = np.concatenate([tets[:, 0], tets[:, 1], tets[:, 2], tets[:, 3]])
+  key = np.sort(faces, 1)
+  _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+  single = counts[inv.ravel()] == 1
+  f, o = faces[single], opposite[single]
+  n = np.cross(pos[f[:, 1]] - pos[f[:, 0]], pos[f[:, 2]] - pos[f[:, 0]])
+  flip = np.einsum("ij,ij->i", n, pos[o] - pos[f[:, 0]]) > 0
+  f[flip] = f[flip][:, [0, 2, 1]]
+  return f
