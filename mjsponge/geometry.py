@@ -69,13 +69,13 @@ def collides_with_default(contype: int, conaffinity: int) -> bool:
   return bool((contype & 1) or (conaffinity & 1))
 
 
-def build_colliders(mjm: mujoco.MjModel, device, exclude_bodies=()) -> ColliderSet:
+def build_colliders(mjm: mujoco.MjModel, device, exclude_geoms=()) -> ColliderSet:
   ids, meshes, mesh_ids = [], [], []
   mesh_cache = {}
   for g in range(mjm.ngeom):
     if not collides_with_default(int(mjm.geom_contype[g]), int(mjm.geom_conaffinity[g])):
       continue
-    if int(mjm.geom_bodyid[g]) in exclude_bodies:
+    if g in exclude_geoms:
       continue
     t = int(mjm.geom_type[g])
     if t not in SUPPORTED:
@@ -314,3 +314,13 @@ def points_clearance(cs: ColliderSet, mjd: mujoco.MjData, points: np.ndarray, ma
   poses = host_poses(cs, mjd, device)
   wp.launch(clearance, dim=len(points), inputs=[cs.colliders, cs.ncollider, poses, max_dist, x], outputs=[out], device=device)
   return out.numpy()
+
+
+def build_colliders_subset(cs: ColliderSet, index: list, device) -> Colliders:
+  """A Colliders struct holding only the listed colliders of cs."""
+  idx = np.asarray(index, dtype=np.int32)
+  c = Colliders()
+  for field in ("geom", "body", "rootbody", "gtype", "size", "rbound", "mesh", "friction"):
+    arr = getattr(cs.colliders, field)
+    setattr(c, field, wp.array(arr.numpy()[idx], dtype=arr.dtype, device=device))
+  return c

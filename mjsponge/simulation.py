@@ -10,7 +10,7 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
-from . import coupling, fluid, geometry, mjcf
+from . import coupling, fluid, geometry, mjcf, sponge
 from .config import MAX_PER_WORLD, ConfigError
 
 
@@ -73,6 +73,49 @@ class FluidView:
     return self.count * self.particle_mass
 
 
+class SpongeView:
+  """One sponge (`mjsponge.sponge` on a body) across all worlds."""
+
+  def __init__(self, solver: "sponge.SpongeSolver", block: "sponge.SpongeBlock"):
+    self._solver, self.block = solver, block
+    self.name = block.name
+    self.count = block.stop - block.start
+
+  def positions(self) -> np.ndarray:
+    """Node positions, m, (nworld, nnode, 3)."""
+    s = self._solver
+    return s.x.numpy().reshape(s.nworld, s.nnode, 3)[:, self.block.start : self.block.stop]
+
+  def velocities(self) -> np.ndarray:
+    """Node velocities, m/s, (nworld, nnode, 3)."""
+    s = self._solver
+    return s.v.numpy().reshape(s.nworld, s.nnode, 3)[:, self.block.start : self.block.stop]
+
+  def rest_positions(self) -> np.ndarray:
+    """Node positions at load (world frame), m, (nworld, nnode, 3)."""
+    r = self._solver.rest_world[self.block.start : self.block.stop]
+    return np.broadcast_to(r, (self._solver.nworld,) + r.shape).copy()
+
+  def surface_triangles(self) -> np.ndarray:
+    """(ntri, 3) node indices of the closed outer surface, wound outwards (same in every world)."""
+    return self.block.lattice.surface.copy()
+
+  def tets(self) -> np.ndarray:
+    """(ntet, 4) node indices of the lattice tetrahedra."""
+    return self.block.lattice.tets.copy()
+
+  def volume(self) -> np.ndarray:
+    """Current enclosed volume, m^3, (nworld,)."""
+    x = self.positions()
+    tri = self.block.lattice.surface
+    a, b, c = x[:, tri[:, 0]], x[:, tri[:, 1]], x[:, tri[:, 2]]
+    return np.einsum("wij,wij->w", a, np.cross(b, c)) / 6.0
+
+  def mass(self) -> np.ndarray:
+    """Dry mass, kg, (nworld,)."""
+    return np.full(self._solver.nworld, self.block.mass)
+
+
 def _default_domain(mjm, mjd, fluid_boxes, h):
   """Union of the fluid blocks and every finite collider at load, padded."""
   lo = np.min([b[0] for b in fluid_boxes], axis=0)
@@ -117,13 +160,14 @@ class Simulation:
     self.mj_model = mjm
     mjd = mujoco.MjData(mjm)
     mujoco.mj_kinematics(mjm, mjd)
-    self.sponge_configs = {i.body: i.config for i in instances if i.plugin == "mjsponge.sponge"}
-    if self.sponge_configs:
-      name = next(iter(self.sponge_configs))
-      raise ConfigError(
-        self.source, name, None,
-        "this mjsponge version validates sponge keys but does not simulate sponges yet",
-      )
+    sponge_cfg = []
+    for inst in instances:
+      if inst.plugin != "mjsponge.sponge":
+        continue
+      if inst.config["spacing"] is None:
+        raise ConfigError(self.source, inst.body, "spacing", "is required")
+      bid = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, inst.body)
+      sponge_cfg.append((inst.body, bid, inst.config, mjd.xpos[bid].copy(), mjd.xmat[bid].reshape(3, 3).copy()))
     fluid_cfg = []
     for inst in instances:
       if inst.plugin != "mjsponge.fluid":
@@ -145,7 +189,10 @@ class Simulation:
       self.model = mjw.put_model(mjm)
       self.data = mjw.make_data(mjm, nworld=nworld, nconmax=nconmax, njmax=njmax)
     self.timestep = float(mjm.opt.timestep)
-    self.colliders = geometry.build_colliders(mjm, self.device)
+    shape_geoms = {
+      mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_GEOM, c["shape"]) for _, _, c, _, _ in sponge_cfg if c["shape"]
+    }
+    self.colliders = geometry.build_colliders(mjm, self.device, exclude_geoms=shape_geoms - {-1})
     nc = max(self.colliders.ncollider, 1)
     self._poses = [geometry.make_poses(nworld, nc, self.device) for _ in range(2)]
     self._impulse = wp.zeros((nworld, mjm.nbody), dtype=wp.spatial_vector, device=self.device)
@@ -162,6 +209,14 @@ class Simulation:
     self.nsubstep, self.substep_dt = 1, self.timestep
     if fluid_cfg:
       self._build_fluid(mjm, mjd, fluid_cfg, nworld)
+    self.sponge: Optional[sponge.SpongeSolver] = None
+    self.sponges = {}
+    if sponge_cfg:
+      self.sponge = sponge.SpongeSolver(sponge_cfg, mjm, mjd, self.colliders, nworld, self.device, self.source)
+      dt_max = min(self.substep_dt if self.fluid is not None else math.inf, self.sponge.dt_max)
+      self.nsubstep = max(1, math.ceil(self.timestep / dt_max - 1e-9))
+      self.substep_dt = self.timestep / self.nsubstep
+      self.sponges = {b.name: SpongeView(self.sponge, b) for b in self.sponge.blocks}
     self._graph = None
     self._steps_since_check = 0
 
@@ -200,7 +255,7 @@ class Simulation:
     m, d = self.model, self.data
     mjw.step1(m, d)
     self._impulse.zero_()
-    if self.fluid is not None:
+    if self.fluid is not None or self.sponge is not None:
       nc = self.colliders.ncollider
       for s in range(self.nsubstep):
         if nc:
@@ -212,7 +267,10 @@ class Simulation:
               outputs=[self._poses[k]],
               device=self.device,
             )
-        self.fluid.substep(self._poses[0], self._poses[1], self.substep_dt, self.health, self._impulse)
+        if self.fluid is not None:
+          self.fluid.substep(self._poses[0], self._poses[1], self.substep_dt, self.health, self._impulse)
+        if self.sponge is not None:
+          self.sponge.substep(self._poses[1], self.substep_dt, self.health, self._impulse)
     wp.launch(
       coupling.apply_coupling,
       dim=(self.nworld, self.mj_model.nbody),
@@ -248,18 +306,22 @@ class Simulation:
   def check(self):
     """Raises SimulationDiverged if any world produced NaN or lost particles (syncs the device)."""
     self._steps_since_check = 0
-    if self.fluid is None:
+    if self.fluid is None and self.sponge is None:
       return
     nan = self.health.nan_step.numpy()
     esc = self.health.escape_step.numpy()
     for w in range(self.nworld):
-      for steps, what in ((nan, "a NaN or infinite particle position or velocity"), (esc, "fluid particles left the domain")):
+      for steps, what in ((nan, "a NaN or infinite position or velocity"), (esc, "fluid particles left the domain")):
         if steps[w] != fluid.INT_MAX:
-          p = self.fluid.model.params
+          hint = "Lower the timestep or raise the sponge's 'iterations'."
+          if self.fluid is not None:
+            p = self.fluid.model.params
+            hint = (
+              f"The fluid domain is {tuple(round(v, 4) for v in (*p.lo, *p.hi))} m. Lower the timestep, raise the "
+              "fluid's 'sound_speed' or 'artificial_viscosity', or give a larger 'domain'."
+            )
           raise SimulationDiverged(
-            f"{self.source}: world {w}: {what} at MuJoCo step {steps[w]} (t = {steps[w] * self.timestep:.4f} s); "
-            f"domain is {tuple(round(v, 4) for v in (*p.lo, *p.hi))} m. Lower the timestep, raise the fluid's "
-            "'sound_speed' or 'artificial_viscosity', or give a larger 'domain'."
+            f"{self.source}: world {w}: {what} at MuJoCo step {steps[w]} (t = {steps[w] * self.timestep:.4f} s). {hint}"
           )
 
   @property
@@ -279,6 +341,8 @@ class Simulation:
     mjw.reset_data(self.model, self.data, reset=wmask)
     if self.fluid is not None:
       self.fluid.reset(wmask)
+    if self.sponge is not None:
+      self.sponge.reset(wmask)
     wp.launch(_reset_health, dim=self.nworld, inputs=[wmask, self.health], device=self.device)
 
   def body_wrench(self) -> np.ndarray:

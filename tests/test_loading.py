@@ -175,11 +175,6 @@ def test_missing_required_key(write, key):
   _config_error(write(_scene(body)), "water", key, "required")
 
 
-def test_valid_sponge_is_not_simulated_yet(write):
-  msg = _config_error(write(_scene(_sponge(porosity="0.8"), _fluid())), "sponge", None)
-  assert "does not simulate sponges yet" in msg
-
-
 def test_too_many_particles_names_spacing(write):
   per_axis = math.ceil((config.MAX_PER_WORLD + 1) ** (1 / 3))  # per_axis^3 > MAX_PER_WORLD
   spacing = 0.001

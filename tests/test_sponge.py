@@ -1,0 +1,201 @@
+"""The dry sponge: lattice colouring, SBD/XPBD solver, contacts, batching."""
+
+import os
+
+import numpy as np
+import pytest
+
+import mjsponge
+from mjsponge import lattice, sponge
+
+ROOT = os.path.dirname(os.path.dirname(__file__))
+
+
+def _check_colouring(lat):
+  assert lat.color.min() >= 0 and lat.color.max() < 24
+  assert len(np.unique(lat.color)) == 24
+  assert np.all(np.diff(lat.color) >= 0) and lat.color_start[-1] == lat.ntet
+  for c in range(24):
+    t = lat.tets[lat.color_start[c] : lat.color_start[c + 1]].ravel()
+    assert len(t) == len(np.unique(t)), f"colour {c} has two tets sharing a node"
+  counts = np.bincount(lat.tets.ravel(), minlength=lat.nnode)
+  assert counts.min() >= 1, "a node without a tet"
+  return counts
+
+
+def test_box_lattice_colouring_and_geometry():
+  l = 0.01
+  lat = lattice.build(np.array([0.05, 0.04, 0.03]), l)
+  counts = _check_colouring(lat)
+  interior = np.all(np.abs(lat.rest) < np.array([0.05, 0.04, 0.03]) - 1.01 * l, 1)
+  assert interior.sum() > 50 and np.all(counts[interior] == 24)
+  p = lat.rest[lat.tets]
+  vol = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) / 6
+  np.testing.assert_allclose(np.abs(vol), l**3 / 12, rtol=1e-9)
+  np.testing.assert_allclose(np.linalg.norm(p[:, 1] - p[:, 0], axis=1), l)  # A-A edge
+  np.testing.assert_allclose(np.linalg.norm(p[:, 3] - p[:, 2], axis=1), l)  # B-B edge
+  for a, b in ((0, 2), (0, 3), (1, 2), (1, 3)):
+    np.testing.assert_allclose(np.linalg.norm(p[:, b] - p[:, a], axis=1), np.sqrt(3) / 2 * l)
+  # the class rest matrices invert every tet's rest edges
+  qinv = sponge.class_qinv(l)[lat.tet_class]
+  q = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
+  np.testing.assert_allclose(q @ qinv, np.broadcast_to(np.eye(3), q.shape), atol=1e-9)
+
+
+@pytest.mark.parametrize("shape", ["sphere", "cylinder"])
+def test_shaped_lattice_colouring(shape):
+  r = 0.04
+  if shape == "sphere":
+    inside = lambda c: np.linalg.norm(c, axis=1) <= r
+  else:
+    inside = lambda c: np.hypot(c[:, 0], c[:, 1]) <= r
+  lat = lattice.build(np.array([r, r, r]), 0.01, inside)
+  _check_colouring(lat)
+  assert np.all(inside(lat.rest[lat.tets].mean(1)))
+
+
+def test_surface_is_closed_and_outward():
+  lat = lattice.build(np.array([0.03, 0.02, 0.02]), 0.01)
+  tri = lat.surface
+  edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
+  _, counts = np.unique(edges, axis=0, return_counts=True)
+  assert np.all(counts == 2), "every surface edge is shared by two triangles"
+  a, b, c = lat.rest[tri[:, 0]], lat.rest[tri[:, 1]], lat.rest[tri[:, 2]]
+  enclosed = np.einsum("ij,ij->", a, np.cross(b, c)) / 6
+  assert enclosed == pytest.approx(lat.tet_volume(), rel=1e-9)
+
+
+FREE = """
+<mujoco>
+  <extension><plugin plugin="mjsponge.sponge"/></extension>
+  <option timestep="0.002" gravity="0 0 0"/>
+  <worldbody>
+    <body name="sponge" pos="0 0 0.5">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="0.03 0.02 0.02"/>
+        <config key="spacing" value="0.01"/>
+        <config key="iterations" value="{iterations}"/>
+      </plugin>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def free_sponge():
+  return mjsponge.load(FREE.format(iterations=8), device="cpu")
+
+
+def elastic_energy(sim, x):
+  view = sim.sponges["sponge"]
+  lat = view.block.lattice
+  cfg = view.block.config
+  mu, la = sponge.lame(cfg["young"], cfg["poisson"])
+  p = x[lat.tets]
+  P = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
+  F = P @ sponge.class_qinv(lat.spacing)[lat.tet_class]
+  S = np.transpose(F, (0, 2, 1)) @ F
+  v0 = lat.spacing**3 / 12
+  e = 0.0
+  for i in range(3):
+    e += 0.5 * 2 * mu * v0 * ((np.sqrt(S[:, i, i]) - 1) ** 2).sum()
+  for i, j in ((0, 1), (0, 2), (1, 2)):
+    e += 0.5 * mu * v0 * ((S[:, i, j] / np.sqrt(S[:, i, i] * S[:, j, j])) ** 2).sum()
+  e += 0.5 * la * v0 * ((np.linalg.det(F) - 1) ** 2).sum()
+  return e
+
+
+def node_masses(sim):
+  return sim.sponge.nodes.mass.numpy()
+
+
+def test_free_sponge_energy_and_momentum(free_sponge):
+  sim = free_sponge
+  sim.reset()
+  view = sim.sponges["sponge"]
+  rest = view.rest_positions()[0]
+  c = rest.mean(0)
+  x = c + (rest - c) * np.array([1.06, 0.97, 1.0])  # stretched along x, squeezed along y
+  m = node_masses(sim)
+  v = np.zeros_like(x)
+  v[:, 0] = 0.05  # drifting
+  v += np.cross([0.0, 0.0, 2.0], x - c)  # and spinning
+  sim.sponge.x.assign(x.astype(np.float32))
+  sim.sponge.v.assign(v.astype(np.float32))
+  p0 = (m[:, None] * v).sum(0)
+  L0 = (m[:, None] * np.cross(x, v)).sum(0)
+  e0 = elastic_energy(sim, x) + 0.5 * (m * (v**2).sum(1)).sum()
+  energies = []
+  for _ in range(20):
+    sim.step(5)
+    x, v = view.positions()[0], view.velocities()[0]
+    energies.append(elastic_energy(sim, x) + 0.5 * (m * (v**2).sum(1)).sum())
+  p1 = (m[:, None] * v).sum(0)
+  L1 = (m[:, None] * np.cross(x, v)).sum(0)
+  assert max(energies) <= 1.01 * e0, f"energy grew from {e0:.3e} to {max(energies):.3e}"
+  assert energies[-1] < e0, "the deformation never relaxed"
+  np.testing.assert_allclose(p1, p0, atol=1e-2 * np.linalg.norm(p0))
+  np.testing.assert_allclose(L1, L0, atol=1e-2 * np.linalg.norm(L0))
+
+
+def test_patch_test_converges_to_affine(free_sponge):
+  sim = free_sponge
+  sim.reset()
+  view = sim.sponges["sponge"]
+  rest = view.rest_positions()[0]
+  surf = view.block.lattice.surface_nodes
+  A = np.array([[1.04, 0.02, 0.0], [0.0, 0.98, 0.01], [0.015, 0.0, 1.02]])
+  c = rest.mean(0)
+  affine = c + (rest - c) @ A.T
+  rng = np.random.default_rng(0)
+  x = affine.copy()
+  interior = np.setdiff1d(np.arange(len(rest)), surf)
+  x[interior] += rng.normal(scale=0.002, size=(len(interior), 3))
+  inv = sim.sponge.nodes.inv_mass.numpy()
+  held = inv.copy()
+  held[surf] = 0.0  # the boundary is held on the affine field
+  sim.sponge.nodes.inv_mass.assign(held)
+  try:
+    sim.sponge.x.assign(x.astype(np.float32))
+    sim.sponge.v.zero_()
+    err0 = np.abs(x[interior] - affine[interior]).max()
+    for _ in range(200):
+      sim.sponge.substep(sim._poses[1], 1e-3, sim.health, sim._impulse)
+      sim.sponge.v.zero_()
+    x = view.positions()[0]
+  finally:
+    sim.sponge.nodes.inv_mass.assign(inv)
+  err = np.abs(x[interior] - affine[interior]).max()
+  assert err < 0.02 * err0, f"interior error {err:.2e} m (started at {err0:.2e} m)"
+
+
+@pytest.fixture(scope="module")
+def dropped():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_drop.xml"), nworld=2, device="cpu")
+  q = sim.sponge.v.numpy().reshape(2, -1, 3)
+  q[1, :, 2] = -0.5  # world 1 is thrown down
+  sim.sponge.v.assign(q.reshape(-1, 3))
+  sim.step(250)
+  return sim
+
+
+@pytest.mark.slow
+def test_sponge_comes_to_rest_on_the_table(dropped):
+  view = dropped.sponges["sponge"]
+  x, v = view.positions(), view.velocities()
+  spacing = view.block.config["spacing"]
+  table_top = 0.11
+  assert np.linalg.norm(v, axis=2).max() < 1e-3
+  assert (table_top - x[..., 2].min()) < 0.1 * spacing
+  assert x[..., 2].min() > table_top - 0.1 * spacing
+
+
+@pytest.mark.slow
+def test_two_worlds_match_each_alone(dropped):
+  alone = mjsponge.load(os.path.join(ROOT, "models", "sponge_drop.xml"), nworld=1, device="cpu")
+  v = alone.sponge.v.numpy()
+  v[:, 2] = -0.5
+  alone.sponge.v.assign(v)
+  alone.step(250)
+  np.testing.assert_allclose(alone.sponges["sponge"].positions()[0], dropped.sponges["sponge"].positions()[1], atol=1e-5)
