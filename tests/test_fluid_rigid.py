@@ -58,7 +58,7 @@ def test_tilted_box_turns_upright(floating):
 def test_heavy_box_sinks_to_the_bottom():
   body = scenes.box_body("sinker", "0 0 0.058", "0.02 0.02 0.01", 2000)
   xml = scenes.tank(0.05, 0.04, 0.04, DX, bodies=body, timestep=0.0005,
-                    extra='<config key="domain" value="-0.08 -0.06 -0.01 0.08 0.06 0.4"/>')
+                    extra='<config key="domain" value="-0.4 -0.4 -0.01 0.4 0.4 0.8"/>')
   sim = mjsponge.load(xml, device="cpu")
   z0 = sim.data.qpos.numpy()[0, 2] - 0.01
   sim.step(1200)

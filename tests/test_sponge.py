@@ -199,3 +199,92 @@ def test_two_worlds_match_each_alone(dropped):
   alone.sponge.v.assign(v)
   alone.step(250)
   np.testing.assert_allclose(alone.sponges["sponge"].positions()[0], dropped.sponges["sponge"].positions()[1], atol=1e-5)
+
+
+PRESS = """
+<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+  <option timestep="0.002" integrator="implicitfast"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="0.5 0.5 0.01" friction="0 0 0"/>
+    <body name="plate" pos="0 0 0.045">
+      <joint name="press" type="slide" axis="0 0 1"/>
+      <geom type="box" size="0.05 0.05 0.005" density="100" friction="0 0 0"/>
+    </body>
+    <body name="sponge" pos="0 0 0.02">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="0.02 0.02 0.02"/><config key="spacing" value="0.01"/>
+        <config key="young" value="3e4"/><config key="poisson" value="0.2"/>
+        <config key="friction" value="0"/><config key="damping" value="20"/><config key="iterations" value="30"/>
+      </plugin>
+    </body>
+  </worldbody>
+  <actuator><position name="press" joint="press" kp="1e5" kv="2000" ctrlrange="-0.1 0.1"/></actuator>
+</mujoco>"""
+
+
+def _set_ctrl(sim, value):
+  c = sim.data.ctrl.numpy()
+  c[:, 0] = value
+  sim.data.ctrl.assign(c)
+
+
+@pytest.mark.slow
+def test_compression_recovers_young_and_poisson():
+  sim = mjsponge.load(PRESS, device="cpu")
+  view = sim.sponges["sponge"]
+  h0, strain = 0.04, 0.04
+  rest = view.rest_positions()[0]
+  for k in range(6):  # ramp the plate down to 4 % strain, then hold
+    _set_ctrl(sim, -min(1.0, (k + 1) / 3) * strain * h0)
+    sim.step(30)
+  eps = 1.0 - (h0 + sim.data.qpos.numpy()[0, 0]) / h0
+  force = np.mean([sim.body_wrench()[0, 1, 2] for _ in range(10) if sim.step(5) is None])
+  area = view.block.lattice.tet_volume() / h0  # the lattice's own mean cross-section
+  young = force / area / eps
+  assert young == pytest.approx(3e4, rel=0.15), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
+  # lateral strain from an affine fit to the interior nodes (the jagged faces bulge on their own)
+  cur = view.positions()[0]
+  inner = np.all(np.abs(rest - rest.mean(0)) < 0.011, 1)
+  X = np.c_[rest[inner] - rest[inner].mean(0), np.ones(inner.sum())]
+  F = np.linalg.lstsq(X, cur[inner], rcond=None)[0][:3].T
+  nu = -0.5 * (F[0, 0] + F[1, 1] - 2.0) / (F[2, 2] - 1.0)
+  assert nu == pytest.approx(0.2, rel=0.25), f"effective Poisson ratio {nu:.3f}"
+  # release: the block springs back to its rest bounding box
+  _set_ctrl(sim, 0.02)
+  sim.step(300)
+  cur = view.positions()[0]
+  np.testing.assert_allclose(np.ptp(cur, 0), np.ptp(rest, 0), rtol=0.02)
+
+
+@pytest.mark.slow
+def test_holder_carries_the_sponge():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_hang.xml"), device="cpu")
+  view = sim.sponges["sponge"]
+  sim.step(250)
+  weight = (sim.mj_model.body_mass[1] + view.mass()[0]) * 9.81
+  force = sim.data.actuator_force.numpy()[0, 0]
+  assert force == pytest.approx(weight, rel=0.03)
+  assert abs(sim.body_wrench()[0, 1, 0]) < 0.01 * weight
+  pinned = sim.sponge.nodes.pin_collider.numpy() >= 0
+  v = view.velocities()
+  v[0, ~pinned, 0] += 0.3  # a sideways push on the free part of the sponge
+  sim.sponge.v.assign(v.reshape(-1, 3).astype(np.float32))
+  sim.step(1)  # the first step after the push (the sponge then rings about the holder)
+  assert sim.body_wrench()[0, 1, 0] > 0.2 * weight, "the holder does not feel the push"
+
+
+@pytest.mark.slow
+def test_plate_reaction_grows_with_compression():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "squish_planes.xml"), device="cpu")
+  c = sim.data.ctrl.numpy()
+  c[0] = [0.02, -0.02]
+  sim.data.ctrl.assign(c)
+  sim.step(65)  # the plates close the 5 mm gap to the sponge
+  means = []
+  for _ in range(4):  # four windows of 0.08 s, each closing the gap by 8 % of the sponge's height
+    f = []
+    for _ in range(8):
+      sim.step(5)
+      f.append(sim.body_wrench()[0, 2, 2])
+    means.append(np.mean(f))
+  assert means[0] > 0 and np.all(np.diff(means) > 0), f"top plate force per window {np.round(means, 2)} N"

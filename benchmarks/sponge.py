@@ -1,0 +1,83 @@
+"""Sponge solver throughput: ms per XPBD iteration (24 colour passes and the contact pass).
+
+  python benchmarks/sponge.py --out results.json          # GPU (CUDA graph), default cases
+  python benchmarks/sponge.py --device cpu --cases 1000x1
+
+Each case is NODESxNWORLD. The step is timed at two iteration counts; the difference divided by
+the extra iterations and the substeps per step is the cost of one iteration, free of the
+per-substep work (prediction, velocities, damping) and of MuJoCo Warp's step.
+"""
+
+import argparse
+import json
+import time
+
+import warp as wp
+
+DEFAULT_CASES = ["1000x1", "10000x1", "100000x1", "1000x256"]
+
+
+def sponge_xml(nodes: int, iterations: int, spacing: float = 0.01) -> str:
+  n = max(2, round((nodes / 2.0) ** (1.0 / 3.0)))  # a cube of n cells has about 2 n^3 nodes
+  half = 0.5 * n * spacing
+  return f"""
+<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+  <option timestep="0.002"/>
+  <worldbody>
+    <geom type="plane" size="5 5 .1"/>
+    <body name="sponge" pos="0 0 {half + 0.001}">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="{half} {half} {half}"/><config key="spacing" value="{spacing}"/>
+        <config key="iterations" value="{iterations}"/>
+      </plugin>
+    </body>
+  </worldbody></mujoco>"""
+
+
+def time_step(nodes, nworld, iterations, device, steps):
+  import mjsponge
+
+  sim = mjsponge.load(sponge_xml(nodes, iterations), nworld=nworld, device=device)
+  sim.check_every = 10**9
+  sim.step(2)
+  wp.synchronize_device(device)
+  t = time.perf_counter()
+  sim.step(steps)
+  wp.synchronize_device(device)
+  sim.check()
+  return (time.perf_counter() - t) / steps * 1e3, sim
+
+
+def main():
+  ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  ap.add_argument("--device", default=None)
+  ap.add_argument("--cases", nargs="*", default=DEFAULT_CASES)
+  ap.add_argument("--steps", type=int, default=10)
+  ap.add_argument("--out", default=None)
+  args = ap.parse_args()
+  wp.config.log_level = wp.LOG_WARNING
+  wp.init()
+  device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
+  results = {"device": str(device), "device_name": device.name, "cases": []}
+  for case in args.cases:
+    nodes, nworld = (int(v) for v in case.split("x"))
+    lo, hi = 2, 10
+    t_lo, _ = time_step(nodes, nworld, lo, device, args.steps)
+    t_hi, sim = time_step(nodes, nworld, hi, device, args.steps)
+    per_iter = (t_hi - t_lo) / ((hi - lo) * sim.nsubstep)
+    view = next(iter(sim.sponges.values()))
+    r = {
+      "nodes": view.count, "tets": int(view.block.lattice.ntet), "nworld": nworld, "substeps": sim.nsubstep,
+      "ms_per_step_at_10_iterations": t_hi, "ms_per_iteration": per_iter,
+      "tet_solves_per_s": view.block.lattice.ntet * nworld / (per_iter * 1e-3), "graph": sim._graph is not None,
+    }
+    results["cases"].append(r)
+    print(f"sponge {r['nodes']:>7d} nodes x {nworld:<4d} {per_iter:8.3f} ms/iteration  {t_hi:8.2f} ms/step (10 it, "
+          f"{sim.nsubstep} substeps)  {r['tet_solves_per_s'] / 1e6:8.1f} M tet solves/s  graph={r['graph']}", flush=True)
+  if args.out:
+    with open(args.out, "w") as f:
+      json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+  main()
