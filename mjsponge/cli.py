@@ -57,8 +57,10 @@ def summary(sim: Simulation, scene: str, nstep: int, wall: float, load_wall: Opt
   ]
   if sim.fluids:
     lines.append("particles:  " + ", ".join(f"{name} {view.count}" for name, view in sim.fluids.items()) + " (per world)")
-  else:
+  elif not sim.sponges:
     lines.append("particles:  none (no mjsponge.fluid block)")
+  if sim.sponges:
+    lines.append("sponges:    " + ", ".join(f"{name} {view.count} nodes" for name, view in sim.sponges.items()))
   lines.append(
     f"substeps:   {sim.nsubstep} per MuJoCo step (substep {sim.substep_dt * 1e3:.4g} ms, step {sim.timestep * 1e3:.4g} ms)"
   )
@@ -73,6 +75,14 @@ def summary(sim: Simulation, scene: str, nstep: int, wall: float, load_wall: Opt
     lines.append(
       f"fluid '{name}'{over}: speed mean {speed.mean():.4g} max {speed.max():.4g} m/s, "
       f"density mean {rho.mean():.5g} kg/m^3, z lowest {x[..., 2].min():.4f} highest {x[..., 2].max():.4f} m"
+    )
+  for name, view in sim.sponges.items():
+    x, v = view.positions(), view.velocities()
+    speed = np.linalg.norm(v, axis=-1)
+    vol = view.volume()
+    lines.append(
+      f"sponge '{name}'{over}: speed max {speed.max():.4g} m/s, volume {vol.mean() * 1e6:.4g} cm^3 "
+      f"(rest {view.block.lattice.tet_volume() * 1e6:.4g}), z lowest {x[..., 2].min():.4f} highest {x[..., 2].max():.4f} m"
     )
   bodies = free_bodies(sim.mj_model)
   if bodies:
