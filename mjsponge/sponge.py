@@ -370,7 +370,10 @@ def _shape_inside(mjm, name: str, source: str, body: str, device):
     mid = int(mjm.geom_dataid[gid])
   va, vn = mjm.mesh_vertadr[mid], mjm.mesh_vertnum[mid]
   fa, fn = mjm.mesh_faceadr[mid], mjm.mesh_facenum[mid]
-  verts = np.asarray(mjm.mesh_vert[va : va + vn], dtype=np.float32)
+  # MuJoCo stores mesh vertices in the mesh's inertial frame; the sponge takes the asset's own
+  rot = np.zeros(9)
+  mujoco.mju_quat2Mat(rot, mjm.mesh_quat[mid])
+  verts = (np.asarray(mjm.mesh_vert[va : va + vn]) @ rot.reshape(3, 3).T + mjm.mesh_pos[mid]).astype(np.float32)
   faces = np.asarray(mjm.mesh_face[fa : fa + fn], dtype=np.int32).reshape(-1)
   mesh = wp.Mesh(points=wp.array(verts, dtype=wp.vec3, device=device), indices=wp.array(faces, dtype=int, device=device))
   half = np.abs(verts).max(0)

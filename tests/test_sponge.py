@@ -288,3 +288,48 @@ def test_plate_reaction_grows_with_compression():
       f.append(sim.body_wrench()[0, 2, 2])
     means.append(np.mean(f))
   assert means[0] > 0 and np.all(np.diff(means) > 0), f"top plate force per window {np.round(means, 2)} N"
+
+
+SHAPED = """
+<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+  <asset>
+    <mesh name="wedge" vertex="-0.03 -0.02 -0.02  0.03 -0.02 -0.02  0.03 0.02 -0.02  -0.03 0.02 -0.02
+                               -0.03 -0.02 0.02  0.03 -0.02 0.02  0.03 0.02 0.02  -0.03 0.02 0.02"/>
+  </asset>
+  <worldbody>
+    <geom name="ball_shape" type="sphere" size="0.03" contype="0" conaffinity="0" pos="1 1 1"/>
+    <body name="ball" pos="0 0 0.2">
+      <plugin plugin="mjsponge.sponge">
+        <config key="shape" value="ball_shape"/><config key="spacing" value="0.01"/>
+      </plugin>
+    </body>
+    <body name="brick" pos="0.2 0 0.2">
+      <plugin plugin="mjsponge.sponge">
+        <config key="shape" value="wedge"/><config key="spacing" value="0.01"/>
+      </plugin>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+def test_sponge_shapes_from_a_geom_and_a_mesh():
+  sim = mjsponge.load(SHAPED, device="cpu")
+  ball = sim.sponges["ball"]
+  x = ball.rest_positions()[0] - np.array([0.0, 0.0, 0.2])
+  centroids = x[ball.tets()].mean(1)
+  assert np.all(np.linalg.norm(centroids, axis=1) <= 0.03 + 1e-9)
+  assert ball.volume()[0] == pytest.approx(4 / 3 * np.pi * 0.03**3, rel=0.35)
+  brick = sim.sponges["brick"]
+  xb = brick.rest_positions()[0] - np.array([0.2, 0.0, 0.2])
+  assert np.all(np.abs(xb[brick.tets()].mean(1)) <= np.array([0.03, 0.02, 0.02]) + 1e-9)
+  assert sim.colliders.ncollider == 0  # the shape geom itself is no obstacle
+
+
+def test_pin_without_nodes_inside_is_an_error(tmp_path):
+  xml = FREE.format(iterations=2).replace(
+    '<config key="iterations" value="2"/>', '<config key="iterations" value="2"/><config key="pin" value="far"/>'
+  ).replace("<worldbody>", '<worldbody><body name="far" pos="1 1 1"><geom size="0.01"/></body>')
+  path = tmp_path / "pin.xml"
+  path.write_text(xml)
+  with pytest.raises(mjsponge.ConfigError, match=r"pin.xml: body 'sponge', key 'pin': no sponge node lies inside"):
+    mjsponge.load(str(path), device="cpu")
