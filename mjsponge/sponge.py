@@ -200,8 +200,6 @@ def predict(
   x: wp.array(dtype=wp.vec3),
   v: wp.array(dtype=wp.vec3),
   x_prev: wp.array(dtype=wp.vec3),
-  lam: wp.array2d(dtype=float),
-  ntet: int,
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
@@ -219,14 +217,6 @@ def predict(
   else:
     v[i] = v[i] + gravity * dt
     x[i] = x[i] + v[i] * dt
-  # reset the multipliers of the tets this node leads (each tet once: its node 0 thread does not
-  # know its tets, so the lambda reset runs over tets in a separate launch)
-
-
-@wp.kernel
-def reset_lambda(lam: wp.array2d(dtype=float)):
-  worldid, j = wp.tid()
-  lam[worldid, j] = 0.0
 
 
 @wp.kernel
@@ -493,7 +483,7 @@ class SpongeSolver:
     self.x = wp.array(x0, dtype=wp.vec3, device=device)
     self.v = wp.zeros(nworld * self.nnode, dtype=wp.vec3, device=device)
     self.x_prev = wp.zeros_like(self.x)
-    self.lam = wp.zeros((nworld, self.ntet * NCON), dtype=float, device=device)
+    self.lam = wp.zeros((nworld, self.ntet * NCON), dtype=float, device=device)  # XPBD multipliers, per substep
     self.momentum = wp.zeros((nworld, len(self.blocks)), dtype=wp.vec4, device=device)
     self.margin = spacing_min
     # substep bound: a stress wave crosses one spacing per substep at most
@@ -503,10 +493,10 @@ class SpongeSolver:
 
   def substep(self, poses_next: ColliderPoses, dt: float, health, body_impulse):
     cs, dev, nw, nn = self.colliders, self.device, self.nworld, self.nnode
-    wp.launch(reset_lambda, dim=(nw, self.ntet * NCON), inputs=[self.lam], device=dev)
+    self.lam.zero_()
     wp.launch(
       predict, dim=(nw, nn),
-      inputs=[self.nodes, cs.colliders, nn, self.gravity, dt, poses_next, self.x, self.v, self.x_prev, self.lam, self.ntet, body_impulse],
+      inputs=[self.nodes, cs.colliders, nn, self.gravity, dt, poses_next, self.x, self.v, self.x_prev, body_impulse],
       device=dev,
     )
     for _ in range(self.iterations):
