@@ -17,7 +17,7 @@ import numpy as np
 import warp as wp
 
 from . import geometry
-from .geometry import ColliderPoses, Colliders, collider_point_velocity, collider_sdf
+from .geometry import ColliderPoses, Colliders, add_body_impulse, collider_point_velocity, collider_sdf
 from .sph import cohesion_c, cubic_dw, cubic_w, table_lookup, wall_table
 
 INT_MAX = 2147483647
@@ -189,24 +189,6 @@ def density_pressure(
   normal_out[i] = nrm * (h * params.mass / params.rho0)
 
 
-@wp.func
-def add_reaction(
-  colliders: Colliders,
-  poses: ColliderPoses,
-  worldid: int,
-  cid: int,
-  x: wp.vec3,
-  impulse: wp.vec3,
-  body_impulse: wp.array2d(dtype=wp.spatial_vector),
-):
-  """Adds an impulse (N s) on the geom's body at world point x."""
-  body = colliders.body[cid]
-  if body == 0:
-    return
-  t = wp.cross(x - poses.com[worldid, cid], impulse)
-  wp.atomic_add(body_impulse, worldid, body, wp.spatial_vector(impulse, t))
-
-
 @wp.kernel
 def forces_integrate(
   # Model:
@@ -310,7 +292,7 @@ def forces_integrate(
       ht = table_lookup(walls.hyd_t, walls.d0, walls.step, s[0])
       aw -= (nrm * (hn * gn) + (grad_p - nrm * gn) * ht) * (params.rho0 / (rhoi * rhoi) * others)
       acc += aw
-      add_reaction(colliders, poses_now, worldid, cid, xi, -m * dt * aw, body_impulse_out)
+      add_body_impulse(colliders, poses_now, worldid, cid, xi, -m * dt * aw, body_impulse_out)
   v = vi + acc * dt
   # walls: viscous friction, implicit so that large viscosity stays stable. As between particles,
   # the artificial viscosity acts only on approach (it is no physical friction), so slip stays free.
@@ -331,7 +313,7 @@ def forces_integrate(
       rel_new = nrm * (rn / (1.0 + kn * dt)) + rt / (1.0 + kt * dt)
       dv = rel_new - rel
       v += dv
-      add_reaction(colliders, poses_now, worldid, cid, xi, -m * dv, body_impulse_out)
+      add_body_impulse(colliders, poses_now, worldid, cid, xi, -m * dv, body_impulse_out)
   xn = xi + (v + vsmooth * params.xsph) * dt
   # walls: no particle ends a substep inside a solid
   for cid in range(ncollider):
@@ -344,7 +326,7 @@ def forces_integrate(
       if vn < 0.0:
         dv = -vn * nrm
         v += dv
-        add_reaction(colliders, poses_next, worldid, cid, xn, -m * dv, body_impulse_out)
+        add_body_impulse(colliders, poses_next, worldid, cid, xn, -m * dv, body_impulse_out)
   finite = wp.isfinite(xn) and wp.isfinite(v)
   if not finite:
     wp.atomic_min(health.nan_step, worldid, health.step[worldid])

@@ -273,6 +273,24 @@ def collider_sdf(colliders: Colliders, poses: ColliderPoses, worldid: int, cid: 
 
 
 @wp.func
+def add_body_impulse(
+  colliders: Colliders,
+  poses: ColliderPoses,
+  worldid: int,
+  cid: int,
+  x: wp.vec3,
+  impulse: wp.vec3,
+  body_impulse: wp.array2d(dtype=wp.spatial_vector),
+):
+  """Adds an impulse (N s) at world point x to the body of collider cid (world body: dropped)."""
+  body = colliders.body[cid]
+  if body == 0:
+    return
+  t = wp.cross(x - poses.com[worldid, cid], impulse)
+  wp.atomic_add(body_impulse, worldid, body, wp.spatial_vector(impulse, t))
+
+
+@wp.func
 def collider_point_velocity(poses: ColliderPoses, worldid: int, cid: int, x: wp.vec3):
   return poses.vel[worldid, cid] + wp.cross(poses.omega[worldid, cid], x - poses.pos[worldid, cid])
 

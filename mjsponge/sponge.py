@@ -16,7 +16,7 @@ import warp as wp
 
 from . import geometry, lattice
 from .fluid import Health
-from .geometry import ColliderPoses, Colliders, collider_point_velocity, collider_sdf
+from .geometry import ColliderPoses, Colliders, add_body_impulse, collider_point_velocity, collider_sdf
 
 NCON = 7  # constraints per tet: 3 stretch, 3 shear, 1 volume
 
@@ -83,10 +83,7 @@ def _pin_reaction(
 ):
   cid = nodes.pin_collider[local]
   if cid >= 0:
-    b = colliders.body[cid]
-    if b != 0:
-      t = wp.cross(xk - poses.com[worldid, cid], impulse)
-      wp.atomic_add(body_impulse, worldid, b, wp.spatial_vector(impulse, t))
+    add_body_impulse(colliders, poses, worldid, cid, xk, impulse, body_impulse)
 
 
 @wp.kernel
@@ -260,11 +257,7 @@ def contacts(
         else:
           corr -= rel_t * (cap / lt)
       x[i] = xi + corr
-      b = colliders.body[cid]
-      if b != 0:
-        imp = -corr * (m / dt)
-        tq = wp.cross(xi - poses.com[worldid, cid], imp)
-        wp.atomic_add(body_impulse, worldid, b, wp.spatial_vector(imp, tq))
+      add_body_impulse(colliders, poses, worldid, cid, xi, -corr * (m / dt), body_impulse)
 
 
 @wp.kernel
