@@ -205,10 +205,10 @@ PRESS = """
 <mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
   <option timestep="0.002" integrator="implicitfast"/>
   <worldbody>
-    <geom name="floor" type="plane" size="0.5 0.5 0.01" friction="0 0 0"/>
+    <geom name="floor" type="plane" size="0.5 0.5 0.01" friction="1e-5 0 0"/>
     <body name="plate" pos="0 0 0.045">
       <joint name="press" type="slide" axis="0 0 1"/>
-      <geom type="box" size="0.05 0.05 0.005" density="100" friction="0 0 0"/>
+      <geom type="box" size="0.05 0.05 0.005" density="100" friction="1e-5 0 0"/>
     </body>
     <body name="sponge" pos="0 0 0.02">
       <plugin plugin="mjsponge.sponge">
