@@ -22,7 +22,7 @@
         <config key="size" value="0.08 0.04 0.02"/>
         <config key="spacing" value="0.005"/>
         <config key="artificial_viscosity" value="0.05"/>
-        <config key="domain" value="-0.1 -0.06 -0.01 0.1 0.06 0.16"/>
+        <config key="domain" value="-0.4 -0.4 -0.01 0.4 0.4 0.5"/>
       </plugin>
     </body>
     <body name="floater" pos="-0.04 0 0.054">
