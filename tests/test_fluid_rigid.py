@@ -127,3 +127,17 @@ def test_newtons_third_law_in_a_closed_box():
   assert np.linalg.norm(box_v) > 0.05, "the water never pushed the box"
   assert np.linalg.norm(p1 - p0) < 0.01 * np.linalg.norm(p0), f"linear momentum {p0} -> {p1}"
   assert np.linalg.norm(L1 - L0) < 0.01 * np.linalg.norm(L0), f"angular momentum {L0} -> {L1}"
+
+
+def test_user_xfrc_applied_is_preserved():
+  sim = mjsponge.load(CLOSED_BOX, nworld=2, device="cpu")
+  user = np.zeros((2, sim.mj_model.nbody, 6), dtype=np.float32)
+  user[0, 1, :3] = [0.5, 0.0, 0.0]  # world 0 pushes the box along x; world 1 does not
+  sim.data.xfrc_applied.assign(user)
+  sim.fluids["water"].set_velocities(np.array([0.0, 0.2, 0.0]))
+  sim.step(20)
+  np.testing.assert_array_equal(sim.data.xfrc_applied.numpy(), user)
+  v = sim.data.qvel.numpy()
+  mass = sim.mj_model.body_subtreemass[1]
+  # the user's force acts on top of the water's push: the x velocities differ by F t / M
+  assert v[0, 0] - v[1, 0] == pytest.approx(0.5 * sim.time / mass, rel=0.05)
