@@ -417,16 +417,13 @@ def sound_speed(cfg_c: float, gravity: np.ndarray, height: float) -> float:
 
 
 def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, source: str) -> FluidModel:
-  """blocks_cfg: list of (body name, body id, config, body xpos, body xmat) at load."""
+  """blocks_cfg: list of (body name, body id, config, body xpos, body xmat) at load.
+
+  The blocks share one material (mjcf.extract_instances checks config.FLUID_SHARED_KEYS).
+  """
   from .config import ConfigError
 
   first_name, _, first, _, _ = blocks_cfg[0]
-  for name, _, cfg, _, _ in blocks_cfg[1:]:
-    for key in ("spacing", "density", "viscosity", "smoothing", "surface_tension", "artificial_viscosity", "xsph"):
-      if cfg[key] != first[key]:
-        raise ConfigError(
-          source, name, key, f"all fluid blocks share one material: '{first_name}' has {first[key]}, this has {cfg[key]}"
-        )
   dx = first["spacing"]
   gravity = np.asarray(mjm.opt.gravity, dtype=float)
   gmag = float(np.linalg.norm(gravity))

@@ -257,20 +257,27 @@ class Simulation:
     self._impulse.zero_()
     if self.fluid is not None or self.sponge is not None:
       nc = self.colliders.ncollider
-      for s in range(self.nsubstep):
+
+      def extrapolate(t, poses):
         if nc:
-          for k, t in enumerate((s * self.substep_dt, (s + 1) * self.substep_dt)):
-            wp.launch(
-              geometry.extrapolate_poses,
-              dim=(self.nworld, nc),
-              inputs=[self.colliders.colliders, d.geom_xpos, d.geom_xmat, d.xipos, d.subtree_com, d.cvel, t],
-              outputs=[self._poses[k]],
-              device=self.device,
-            )
+          wp.launch(
+            geometry.extrapolate_poses,
+            dim=(self.nworld, nc),
+            inputs=[self.colliders.colliders, d.geom_xpos, d.geom_xmat, d.xipos, d.subtree_com, d.cvel, t],
+            outputs=[poses],
+            device=self.device,
+          )
+
+      # the poses at the end of one substep are those at the start of the next: two buffers swap
+      now, nxt = self._poses
+      extrapolate(0.0, now)
+      for s in range(self.nsubstep):
+        extrapolate((s + 1) * self.substep_dt, nxt)
         if self.fluid is not None:
-          self.fluid.substep(self._poses[0], self._poses[1], self.substep_dt, self.health, self._impulse)
+          self.fluid.substep(now, nxt, self.substep_dt, self.health, self._impulse)
         if self.sponge is not None:
-          self.sponge.substep(self._poses[1], self.substep_dt, self.health, self._impulse)
+          self.sponge.substep(nxt, self.substep_dt, self.health, self._impulse)
+        now, nxt = nxt, now
     wp.launch(
       coupling.apply_coupling,
       dim=(self.nworld, self.mj_model.nbody),
