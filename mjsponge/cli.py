@@ -1,10 +1,13 @@
-"""Command line interface: `mjsponge run SCENE`, `mjsponge keys` (also `python -m mjsponge`)."""
+"""Command line interface: `mjsponge run SCENE`, `mjsponge render SCENE`, `mjsponge keys`
+(also `python -m mjsponge`)."""
 
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 import time
+import warnings
 from typing import Optional
 
 import mujoco
@@ -84,6 +87,10 @@ def summary(sim: Simulation, scene: str, nstep: int, wall: float, load_wall: Opt
       f"sponge '{name}'{over}: speed max {speed.max():.4g} m/s, volume {vol.mean() * 1e6:.4g} cm^3 "
       f"(rest {view.block.lattice.tet_volume() * 1e6:.4g}), z lowest {x[..., 2].min():.4f} highest {x[..., 2].max():.4f} m"
     )
+    held = view.absorbed_mass()
+    per_world = "" if sim.nworld == 1 else " per world: " + ", ".join(f"{m * 1e3:.4g}" for m in held[:8]) + (
+      ", ..." if sim.nworld > 8 else "")
+    lines.append(f"sponge '{name}': absorbed {held.mean() * 1e3:.4g} g of water{' (mean)' if sim.nworld > 1 else ''}{per_world}")
   bodies = free_bodies(sim.mj_model)
   if bodies:
     qpos = sim.data.qpos.numpy()[0]
@@ -92,6 +99,29 @@ def summary(sim: Simulation, scene: str, nstep: int, wall: float, load_wall: Opt
       p = np.where(np.abs(qpos[adr : adr + 3]) < 5e-5, 0.0, qpos[adr : adr + 3])  # no "-0.0000"
       lines.append(f"body '{name}'{world}: final position ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m")
   return "\n".join(lines)
+
+
+def capacity_warnings(sim: Simulation) -> list:
+  """Where MuJoCo Warp ran out of room in the last step (contacts, constraint rows)."""
+  out = []
+  d = sim.data
+  nacon = int(d.nacon.numpy()[0])
+  if nacon >= d.naconmax:
+    out.append(f"contacts: {nacon} of at most {d.naconmax} (nconmax): contacts were dropped; pass a larger nconmax")
+  nefc = d.nefc.numpy()
+  if nefc.max() >= d.njmax:
+    out.append(f"constraints: {int(nefc.max())} rows of at most {d.njmax} (njmax): constraints were dropped; pass a larger njmax")
+  return out
+
+
+def _warning_lines(caught: list, sim: Simulation) -> list:
+  msgs = []
+  for w in caught:
+    text = f"{w.category.__name__}: {w.message}"
+    if text not in msgs:
+      msgs.append(text)
+  msgs += capacity_warnings(sim)
+  return [f"warnings:   {len(msgs) or 'none'}"] + [f"  - {m}" for m in msgs]
 
 
 def _positive_float(text: str) -> float:
@@ -132,20 +162,89 @@ def _cmd_run(args) -> int:
     except (ValueError, RuntimeError) as e:
       return _error(f"device '{args.device}': {e}")
   print(f"loading {args.scene} (the first load compiles kernels; they are cached afterwards)", file=sys.stderr)
-  start = time.perf_counter()
+  with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    start = time.perf_counter()
+    try:
+      sim = load(args.scene, nworld=args.nworld, device=args.device)
+    except (ValueError, FileNotFoundError) as e:  # ConfigError is a ValueError
+      return _error(e)
+    load_wall = time.perf_counter() - start
+    try:
+      nstep, wall = step_for(sim, args.seconds, progress=not args.no_progress)
+    except SimulationDiverged as e:
+      return _error(e)
+    except KeyboardInterrupt:
+      print("mjsponge: interrupted", file=sys.stderr)
+      return 130
+  print(summary(sim, args.scene, nstep, wall, load_wall))
+  print("\n".join(_warning_lines(caught, sim)))
+  return 0
+
+
+def _set_ctrl(sim: Simulation, ctrl: Optional[list]):
+  """Holds every world's actuator inputs at `ctrl` (one value per actuator)."""
+  if ctrl is None:
+    return
+  nu = sim.mj_model.nu
+  if len(ctrl) != nu:
+    names = [mujoco.mj_id2name(sim.mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"#{i}" for i in range(nu)]
+    raise ValueError(f"--ctrl: {sim.source} has {nu} actuators ({', '.join(names) or 'none'}), got {len(ctrl)} values")
+  sim.data.ctrl.assign(np.tile(np.asarray(ctrl, dtype=np.float32), (sim.nworld, 1)))
+
+
+def _cmd_render(args) -> int:
+  import warp as wp  # pylint: disable=import-outside-toplevel
+
+  from . import video  # pylint: disable=import-outside-toplevel
+
+  wp.config.log_level = wp.LOG_WARNING
+  if args.device is not None:
+    try:
+      wp.get_device(args.device)
+    except (ValueError, RuntimeError) as e:
+      return _error(f"device '{args.device}': {e}")
+  out = pathlib.Path(args.output or pathlib.Path(args.scene).with_suffix(".mp4").name)
+  print(f"loading {args.scene} (the first load compiles kernels; they are cached afterwards)", file=sys.stderr)
   try:
     sim = load(args.scene, nworld=args.nworld, device=args.device)
-  except (ValueError, FileNotFoundError) as e:  # ConfigError is a ValueError
+    _set_ctrl(sim, args.ctrl)
+    camera = args.camera
+    if camera is not None and camera.isdigit():
+      camera = int(camera)
+    from .render import Renderer  # pylint: disable=import-outside-toplevel
+
+    renderer = Renderer(sim, camera, args.width, args.height, water=not args.no_water)
+  except (ValueError, FileNotFoundError, TypeError) as e:
     return _error(e)
-  load_wall = time.perf_counter() - start
+  start = time.perf_counter()
   try:
-    nstep, wall = step_for(sim, args.seconds, progress=not args.no_progress)
-  except SimulationDiverged as e:
+    if out.suffix.lower() in (".png", ".jpg", ".jpeg"):
+      import mediapy  # pylint: disable=import-outside-toplevel
+
+      step_for(sim, args.seconds, progress=not args.no_progress)
+      images = renderer.render()
+      paths = [out] if not args.separate else video.world_paths(out, sim.nworld)
+      if args.separate:
+        for p, img in zip(paths, images):
+          mediapy.write_image(p, img)
+      else:
+        mediapy.write_image(out, video.tile(images) if sim.nworld > 1 else images[0])
+      paths = [str(p) for p in paths]
+    else:
+      paths = video.write_video(
+        sim, out, seconds=args.seconds, fps=args.fps, separate=args.separate, progress=not args.no_progress,
+        renderer=renderer,
+      )
+  except (SimulationDiverged, ValueError, RuntimeError) as e:
     return _error(e)
   except KeyboardInterrupt:
     print("mjsponge: interrupted", file=sys.stderr)
     return 130
-  print(summary(sim, args.scene, nstep, wall, load_wall))
+  wall = time.perf_counter() - start
+  for p in paths:
+    print(p)
+  print(f"sim time {sim.time:.4f} s, {wall:.1f} s wall ({args.width}x{args.height}, {sim.nworld} world(s))", file=sys.stderr)
   return 0
 
 
@@ -169,6 +268,21 @@ def _parser() -> argparse.ArgumentParser:
   run.add_argument("--device", default=None, help="Warp device: cpu, cuda, cuda:1 (default: CUDA if present)")
   run.add_argument("--no-progress", action="store_true", help="no progress bar")
   run.set_defaults(func=_cmd_run)
+  ren = sub.add_parser("render", help="simulate an MJCF scene and write a video (or, for .png, the last frame)")
+  ren.add_argument("scene", metavar="SCENE", help="MJCF file")
+  ren.add_argument("-o", "--output", metavar="OUT", help="video file, .mp4 or .gif, or a .png image (default: SCENE name .mp4)")
+  ren.add_argument("--seconds", type=_positive_float, default=3.0, help="simulated seconds (default 3.0)")
+  ren.add_argument("--fps", type=_positive_float, default=30.0, help="frames per simulated second (default 30)")
+  ren.add_argument("--width", type=_positive_int, default=640, help="pixels (default 640)")
+  ren.add_argument("--height", type=_positive_int, default=480, help="pixels (default 480)")
+  ren.add_argument("--camera", default=None, help="MJCF camera name or index (default: the first, else a framing of the scene)")
+  ren.add_argument("--nworld", type=_positive_int, default=1, help="worlds simulated in parallel, tiled in one video (default 1)")
+  ren.add_argument("--separate", action="store_true", help="one file per world (OUT_world0.mp4, ...) instead of tiles")
+  ren.add_argument("--device", default=None, help="Warp device: cpu, cuda, cuda:1 (default: CUDA if present)")
+  ren.add_argument("--ctrl", type=float, nargs="+", metavar="V", help="hold the actuator inputs at these values")
+  ren.add_argument("--no-water", action="store_true", help="leave the water out (quick previews of the rest)")
+  ren.add_argument("--no-progress", action="store_true", help="no progress bar")
+  ren.set_defaults(func=_cmd_render)
   keys = sub.add_parser("keys", help="print the config keys of mjsponge.fluid and mjsponge.sponge")
   keys.set_defaults(func=_cmd_keys)
   return p

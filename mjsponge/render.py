@@ -35,6 +35,7 @@ from . import raymarch, shading
 MAX_SIZE = 8192  # pixels per side
 DEFAULT_FOVY = 45.0  # degrees, MuJoCo's default
 FREE_AZIMUTH, FREE_ELEVATION = 90.0, -30.0  # the default framing looks along +y, down 30 degrees
+RENDERED_GROUPS = (0, 1, 2)  # geom groups drawn, as in MuJoCo's viewer by default
 TAUBIN = (0.5, -0.53)  # smoothing and re-inflating factors of one Taubin iteration
 _OBJ_GEOM = wp.constant(int(mujoco.mjtObj.mjOBJ_GEOM))
 
@@ -228,9 +229,11 @@ def _render_context(mjm, nworld, width, height, rays, seg: bool):
   buffers, and camera slot 0, which `_CameraData` fills. Far clipping is off (zfar = 0) so that
   every scene shares one compiled render kernel.
   """
+  if not np.isin(mjm.geom_group, RENDERED_GROUPS).any():
+    return None  # nothing to draw (and MuJoCo Warp cannot build an empty scene BVH)
   rc = mjw.create_render_context(
     mjm, nworld=nworld, cam_active=[], render_rgb=True, render_depth=True, render_seg=False,
-    use_textures=True, use_shadows=True,
+    use_textures=True, use_shadows=True, enabled_geom_groups=list(RENDERED_GROUPS),
   )
   npix = width * height
   rc.nrender = 1
@@ -292,6 +295,7 @@ class Renderer:
     mjm = sim.mj_model
     npix = self.width * self.height
     self._rc = self._rc_all = None
+    self._last_dist = None
     with wp.ScopedDevice(self.device):
       self._pos2 = wp.zeros((nw, 1), dtype=wp.vec3)
       self._rot2 = wp.zeros((nw, 1), dtype=wp.mat33)
@@ -307,7 +311,7 @@ class Renderer:
       alpha = mjm.geom_rgba[:, 3].copy()
       has_mat = mjm.geom_matid >= 0
       alpha[has_mat] = mjm.mat_rgba[mjm.geom_matid[has_mat], 3]
-      see_through = (alpha < 1.0) & (alpha > 0.0) & (mjm.geom_group <= 2)
+      see_through = (alpha < 1.0) & (alpha > 0.0) & np.isin(mjm.geom_group, RENDERED_GROUPS)
       if see_through.any():
         self._rc_all = _render_context(mjm, nw, self.width, self.height, rays, seg=True)
         opaque = copy.copy(mjm)
@@ -318,6 +322,9 @@ class Renderer:
       else:
         self._rc_all = None
         self._rc = _render_context(mjm, nw, self.width, self.height, rays, seg=False)
+      if self._rc is None:  # no opaque geom: all sky
+        self._no_rgb = wp.zeros((nw, npix), dtype=wp.uint32)
+        self._no_depth = wp.zeros((nw, npix), dtype=float)
       self._color = wp.zeros((nw, npix), dtype=wp.vec3)
       self._dist = wp.zeros((nw, npix), dtype=float)
       self._color_out = wp.zeros((nw, npix), dtype=wp.vec3)
@@ -343,7 +350,7 @@ class Renderer:
     else:
       self._free_pos, self._free_rot = wp.vec3(0.0), wp.mat33(np.eye(3).ravel())
     focal = 0.5 * self.height / math.tan(math.radians(0.5 * fovy))
-    if self._rc is not None and abs(focal - self._view.focal) > 1e-6 * focal:
+    if self._view.ray is not None and abs(focal - self._view.focal) > 1e-6 * focal:
       rays = wp.array(_pixel_rays(self.width, self.height, focal), dtype=wp.vec3, device=self.device)
       self._view.ray = rays
       for rc in (self._rc, self._rc_all):
@@ -457,9 +464,13 @@ class Renderer:
         outputs=[self._pos2, self._rot2, self._view.pos, self._view.rot],
       )
       rc = self._rc
-      mjw.refit_bvh(m, self._data, rc)
-      mjw.render(m, self._data, rc)
-      wp.launch(shading.unpack_solids, dim=dim, inputs=[self._view, self._look, rc.rgb_data, rc.depth_data],
+      if rc is not None:
+        mjw.refit_bvh(m, self._data, rc)
+        mjw.render(m, self._data, rc)
+        rgb, depth = rc.rgb_data, rc.depth_data
+      else:
+        rgb, depth = self._no_rgb, self._no_depth
+      wp.launch(shading.unpack_solids, dim=dim, inputs=[self._view, self._look, rgb, depth],
                 outputs=[self._color, self._dist])
       if self.sponge:
         s = sim.sponge
@@ -502,7 +513,22 @@ class Renderer:
 
   def render(self) -> np.ndarray:
     """Renders the current state of every world: numpy (nworld, height, width, 3) uint8."""
-    return self.render_device().numpy()
+    img = self.render_device().numpy()
+    # on the CPU numpy() is a view of the device buffer, which the next frame overwrites
+    return img.copy() if self.device.is_cpu else img
+
+  def project(self, points, world: int = 0) -> np.ndarray:
+    """Pixel coordinates of world points in the last frame: (n, 3) [x, y, depth along the view
+    axis], x and y continuous with pixel (i, j) centred at (i, j) (the rays' convention)."""
+    if self._last_dist is None:
+      raise RuntimeError("project() needs a rendered frame: call render() first")
+    pos = self._view.pos.numpy()[world]
+    rot = self._view.rot.numpy()[world]
+    q = (np.asarray(points, dtype=float).reshape(-1, 3) - pos) @ rot
+    z = -q[:, 2]
+    x = 0.5 * self.width + self._view.focal * q[:, 0] / z - 0.5
+    y = 0.5 * self.height - self._view.focal * q[:, 1] / z - 0.5
+    return np.stack([x, y, z], axis=1)
 
   def depth(self) -> np.ndarray:
     """Distance along the view axis to the nearest surface (water included) in the last frame, m,
