@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import warnings
 import weakref
 from typing import Optional, Union
 
@@ -296,6 +297,7 @@ class Renderer:
     npix = self.width * self.height
     self._rc = self._rc_all = None
     self._last_dist = None
+    self._graph, self._frames_drawn = None, 0
     with wp.ScopedDevice(self.device):
       self._pos2 = wp.zeros((nw, 1), dtype=wp.vec3)
       self._rot2 = wp.zeros((nw, 1), dtype=wp.mat33)
@@ -342,6 +344,8 @@ class Renderer:
   def set_camera(self, camera=None):
     """Points the renderer at another camera (same size); see the class docstring for values."""
     cid, free, fovy = resolve_camera(self.sim, camera)
+    if self._graph is not False:
+      self._graph = None  # the captured launches hold the old pose
     self.camera_id = cid
     self.free_camera = free
     if free is not None:
@@ -446,8 +450,30 @@ class Renderer:
     """Renders the current state; returns the device image (nworld, height, width, 3) uint8.
 
     The array is the renderer's own and is overwritten by the next frame (no host copy: for RL
-    observations on the GPU, wrap it with `wp.to_torch` or `wp.to_jax`).
+    observations on the GPU, wrap it with `wp.to_torch` or `wp.to_jax`). On CUDA the frame's
+    launches are captured into a graph at the second call (the first builds MuJoCo Warp's render
+    kernel, which cannot happen during a capture) and replayed after that.
     """
+    if not self.device.is_cuda or self._graph is False:
+      self._frame()
+    elif self._graph is None:
+      if self._frames_drawn == 0:
+        self._frame()
+      else:
+        try:
+          with wp.ScopedCapture(device=self.device) as cap:
+            self._frame()
+          self._graph = cap.graph
+        except Exception as e:  # pylint: disable=broad-except
+          warnings.warn(f"mjsponge render: CUDA graph capture failed ({e}); rendering without a graph")
+          self._graph = False
+          self._frame()
+    if self._graph:
+      wp.capture_launch(self._graph)
+    self._frames_drawn += 1
+    return self._image
+
+  def _frame(self):
     sim = self.sim
     m, d = sim.model, sim.data
     nw, H, W = self.nworld, self.height, self.width
@@ -509,7 +535,6 @@ class Renderer:
                   outputs=[color, dist])
       wp.launch(shading.to_uint8, dim=dim, inputs=[W, color], outputs=[self._image])
       self._last_dist = dist
-    return self._image
 
   def render(self) -> np.ndarray:
     """Renders the current state of every world: numpy (nworld, height, width, 3) uint8."""
