@@ -36,16 +36,43 @@ class Particles:
   volume: float  # m / rho0, m^3
 
 
+# a direction with no special relation to lattice or box faces, for the inside test
+_PROBE = wp.constant(wp.vec3(0.5377, 0.3211, 0.7795))
+
+
 @wp.kernel
-def particle_bounds(
+def render_keys(
+  # Model:
+  grid: Grid,
   n: int,
   h: float,
+  hidden_key: int,  # one past the last cell of the last world
+  hide_in: wp.uint64,  # grouped mesh of the sponges' lattice surfaces, 0: none
+  # In:
   x_in: wp.array(dtype=wp.vec3),
+  # Out:
+  keys_out: wp.array(dtype=int),
+  values_out: wp.array(dtype=int),
   lo_out: wp.array(dtype=wp.vec3),
   hi_out: wp.array(dtype=wp.vec3),
 ):
+  """Cell keys for the render grid, and the bounds of the water drawn.
+
+  Water held in a sponge's pores shows as the sponge's darkening; drawn as well, its surface
+  would wrap the sponge in a film. Particles inside a sponge (the first surface a probe ray meets
+  is seen from behind) get the key one past the last cell, which sorts them out of every range.
+  """
   worldid, k = wp.tid()
-  p = x_in[worldid * n + k]
+  i = worldid * n + k
+  p = x_in[i]
+  values_out[i] = i
+  if hide_in != wp.uint64(0):
+    q = wp.mesh_query_ray(hide_in, p, wp.normalize(_PROBE), 1.0e6, wp.mesh_get_group_root(hide_in, worldid))
+    if q.result and q.sign < 0.0:
+      keys_out[i] = hidden_key
+      return
+  c = cell_coords(grid, p)
+  keys_out[i] = worldid * grid.ncell + (c[0] * grid.ny + c[1]) * grid.nz + c[2]
   wp.atomic_min(lo_out, worldid, p - wp.vec3(h))
   wp.atomic_max(hi_out, worldid, p + wp.vec3(h))
 
@@ -54,15 +81,20 @@ def particle_bounds(
 def gather_mark(
   grid: Grid,
   n: int,
+  hidden_key: int,
+  keys_in: wp.array(dtype=int),
   perm_in: wp.array(dtype=int),
   x_in: wp.array(dtype=wp.vec3),
   x_out: wp.array(dtype=wp.vec3),
   near_out: wp.array(dtype=wp.uint8),
 ):
   i = wp.tid()
-  p = x_in[perm_in[i]]
+  j = perm_in[i]
+  p = x_in[j]
   x_out[i] = p
-  base = (i // n) * grid.ncell
+  if keys_in[i] == hidden_key:
+    return
+  base = (j // n) * grid.ncell
   c = cell_coords(grid, p)
   for a in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
     for b in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, grid.ny)):

@@ -278,11 +278,13 @@ class Renderer:
     water, sponge: draw the fluid / the sponges (False leaves them out: for comparisons, or speed).
     smooth: Taubin smoothing iterations of the sponge's surface as drawn (0: the lattice's own
       saw-toothed faces); the simulated nodes are untouched.
+    hide_pore_water: water inside a sponge shows only as the sponge's darkening (False: its
+      particles are drawn as water too, as a film around a wet sponge).
     style: colours and optical constants (`Style`).
   """
 
   def __init__(self, sim, camera=None, width: int = 640, height: int = 480, *, water: bool = True,
-               sponge: bool = True, smooth: int = 3, style: Optional[Style] = None):
+               sponge: bool = True, smooth: int = 3, hide_pore_water: bool = True, style: Optional[Style] = None):
     self.width, self.height = _check_size("width", width), _check_size("height", height)
     self.sim = sim
     self.device = sim.device
@@ -293,6 +295,7 @@ class Renderer:
     if isinstance(smooth, bool) or not isinstance(smooth, (int, np.integer)) or smooth < 0:
       raise ValueError(f"smooth must be a number of smoothing iterations >= 0, got {smooth!r}")
     self.smooth = int(smooth)
+    self.hide_pore_water = bool(hide_pore_water)
     mjm = sim.mj_model
     npix = self.width * self.height
     self._rc = self._rc_all = None
@@ -396,6 +399,7 @@ class Renderer:
     self._tri = wp.array(tri, dtype=wp.vec3i)
     self._tri_global = wp.array(glob, dtype=int)
     groups = np.repeat(np.arange(self.nworld, dtype=np.int32), ntri)
+    self._tri_groups = wp.array(groups, dtype=int)
     edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
     nodes, degree = np.unique(edges, return_counts=True)
     self._edges = wp.array(edges.astype(np.int32), dtype=wp.vec2i)
@@ -404,7 +408,7 @@ class Renderer:
     self._edge_sum = wp.zeros(self.nworld * s.nnode, dtype=wp.vec3)
     # the mesh is refitted each frame on a smoothed copy of the solver's nodes
     self._x = wp.zeros_like(s.x)
-    self._mesh = wp.Mesh(points=self._x, indices=self._tri_global, groups=wp.array(groups, dtype=int))
+    self._mesh = wp.Mesh(points=self._x, indices=self._tri_global, groups=self._tri_groups)
     self._rest = wp.array(s.rest_world.astype(np.float32), dtype=wp.vec3)
     self._normals = wp.zeros(self.nworld * s.nnode, dtype=wp.vec3)
 
@@ -417,16 +421,23 @@ class Renderer:
     p.grid = m.grid
     p.n = m.n
     p.x = wp.zeros(N, dtype=wp.vec3)
-    p.cell_start = wp.zeros(ncell, dtype=int)
-    p.cell_end = wp.zeros(ncell, dtype=int)
+    # one bucket past the cells holds the particles that are not drawn
+    p.cell_start = wp.zeros(ncell + 1, dtype=int)
+    p.cell_end = wp.zeros(ncell + 1, dtype=int)
     p.near = wp.zeros(ncell, dtype=wp.uint8)
     p.lo = wp.zeros(self.nworld, dtype=wp.vec3)
     p.hi = wp.zeros(self.nworld, dtype=wp.vec3)
     p.h = float(m.params.h)
     p.volume = float(m.params.mass / m.params.rho0)
     self._particles = p
+    self._hidden_key = ncell
     self._keys = wp.zeros(2 * N, dtype=int)
     self._values = wp.zeros(2 * N, dtype=int)
+    self._hide = None
+    if self.hide_pore_water and self.sim.sponge is not None:
+      # the lattice's own surface, on the solver's nodes in place: what the physics calls inside
+      s = self.sim.sponge
+      self._hide = wp.Mesh(points=s.x, indices=self._tri_global, groups=self._tri_groups)
 
   # -- per frame -------------------------------------------------------------------------------
 
@@ -437,14 +448,19 @@ class Renderer:
     x = f.state.x
     p.lo.fill_(wp.vec3(shading.FAR))
     p.hi.fill_(wp.vec3(-shading.FAR))
-    wp.launch(raymarch.particle_bounds, dim=(self.nworld, m.n), inputs=[m.n, p.h, x], outputs=[p.lo, p.hi])
-    wp.launch(fluid_mod.cell_keys, dim=(self.nworld, m.n), inputs=[m.grid, m.n, x], outputs=[self._keys, self._values])
+    hide = wp.uint64(0)
+    if self._hide is not None:
+      self._hide.refit()
+      hide = self._hide.id
+    wp.launch(raymarch.render_keys, dim=(self.nworld, m.n), inputs=[m.grid, m.n, p.h, self._hidden_key, hide, x],
+              outputs=[self._keys, self._values, p.lo, p.hi])
     wp.utils.radix_sort_pairs(self._keys, self._values, N)
     p.cell_start.zero_()
     p.cell_end.zero_()
     p.near.zero_()
     wp.launch(fluid_mod.cell_ranges, dim=N, inputs=[N, self._keys], outputs=[p.cell_start, p.cell_end])
-    wp.launch(raymarch.gather_mark, dim=N, inputs=[m.grid, m.n, self._values, x], outputs=[p.x, p.near])
+    wp.launch(raymarch.gather_mark, dim=N, inputs=[m.grid, m.n, self._hidden_key, self._keys, self._values, x],
+              outputs=[p.x, p.near])
 
   def render_device(self) -> wp.array:
     """Renders the current state; returns the device image (nworld, height, width, 3) uint8.
