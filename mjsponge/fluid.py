@@ -18,6 +18,8 @@ import warp as wp
 
 from . import geometry
 from .geometry import ColliderPoses, Colliders, add_body_impulse, collider_point_velocity, collider_sdf
+from . import porous
+from .porous import ControlNodes
 from .sph import cohesion_c, cubic_dw, cubic_w, table_lookup, wall_table
 
 INT_MAX = 2147483647
@@ -153,6 +155,7 @@ def density_pressure(
   ncollider: int,
   # State in:
   poses: ColliderPoses,
+  nodes: ControlNodes,
   x_in: wp.array(dtype=wp.vec3),
   cell_start_in: wp.array(dtype=int),
   cell_end_in: wp.array(dtype=int),
@@ -160,6 +163,7 @@ def density_pressure(
   rho_out: wp.array(dtype=float),
   p_out: wp.array(dtype=float),
   normal_out: wp.array(dtype=wp.vec3),
+  chi_out: wp.array(dtype=float),
 ):
   worldid, k = wp.tid()
   i = worldid * params.n + k
@@ -182,6 +186,25 @@ def density_pressure(
               nrm += r * (cubic_dw(d, h) / d)
   rho *= params.mass
   rho += params.rho0 * (1.0 - wall_open_fraction(walls, colliders, poses, worldid, ncollider, xi, h))
+  # sponge nodes add their solid share (1 - porosity) rho0, so that saturated pores sit at rest
+  # density instead of in tension; chi, the nodes' kernel sum, normalises the drag shares
+  chi = float(0.0)
+  if nodes.nnode > 0:
+    solid = float(0.0)
+    for a in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
+      for b in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, grid.ny)):
+        for cz in range(wp.max(c[2] - 1, 0), wp.min(c[2] + 2, grid.nz)):
+          cell = base + (a * grid.ny + b) * grid.nz + cz
+          for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+            nid = nodes.sorted[jj]
+            d = wp.length(xi - nodes.x[nid])
+            if d < h:
+              k_ = nid - worldid * nodes.nnode
+              wv = cubic_w(d, h) * nodes.volume[k_]
+              chi += wv
+              solid += wv * nodes.solid[k_]
+    rho += params.rho0 * solid
+  chi_out[i] = chi
   rho_out[i] = rho
   ratio = rho / params.rho0
   r2 = ratio * ratio
@@ -190,7 +213,7 @@ def density_pressure(
 
 
 @wp.kernel
-def forces_integrate(
+def fluid_forces(
   # Model:
   params: FluidParams,
   grid: Grid,
@@ -200,22 +223,23 @@ def forces_integrate(
   dt: float,
   # State in:
   poses_now: ColliderPoses,
-  poses_next: ColliderPoses,
+  nodes: ControlNodes,
   x_in: wp.array(dtype=wp.vec3),
   v_in: wp.array(dtype=wp.vec3),
-  pid_in: wp.array(dtype=int),
   rho_in: wp.array(dtype=float),
   p_in: wp.array(dtype=float),
   normal_in: wp.array(dtype=wp.vec3),
+  chi_in: wp.array(dtype=float),
   cell_start_in: wp.array(dtype=int),
   cell_end_in: wp.array(dtype=int),
-  health: Health,
   # State out:
-  x_out: wp.array(dtype=wp.vec3),
-  v_out: wp.array(dtype=wp.vec3),
-  pid_out: wp.array(dtype=int),
+  v_star_out: wp.array(dtype=wp.vec3),
+  vsmooth_out: wp.array(dtype=wp.vec3),
+  pbar_out: wp.array(dtype=float),
+  ksum_out: wp.array(dtype=float),
   body_impulse_out: wp.array2d(dtype=wp.spatial_vector),
 ):
+  """Velocities after every force but the sponge's drag, which needs them lumped first."""
   worldid, k = wp.tid()
   i = worldid * params.n + k
   xi = x_in[i]
@@ -293,6 +317,52 @@ def forces_integrate(
       aw -= (nrm * (hn * gn) + (grad_p - nrm * gn) * ht) * (params.rho0 / (rhoi * rhoi) * others)
       acc += aw
       add_body_impulse(colliders, poses_now, worldid, cid, xi, -m * dt * aw, body_impulse_out)
+  # sponge nodes: the pressure on their solid share and the suction of their control pressure,
+  # the exact opposite of what porous.node_pressure gives the node
+  if nodes.nnode > 0:
+    hsuc = nodes.h_suction
+    chi_i = chi_in[i]
+    r_ = nodes.reach
+    # the control pressure interpolated here (Shepard) and the nodes' kernel sum: the suction
+    # is the gradient of the control pressure, normalised where the sponge ends inside the
+    # kernel (else a thin column would draw water up too little), plus the jump at the sponge's
+    # boundary (the capillary barrier that holds water in)
+    ksum = float(0.0)
+    psum = float(0.0)
+    for a in range(wp.max(c[0] - r_, 0), wp.min(c[0] + r_ + 1, grid.nx)):
+      for b in range(wp.max(c[1] - r_, 0), wp.min(c[1] + r_ + 1, grid.ny)):
+        for cz in range(wp.max(c[2] - r_, 0), wp.min(c[2] + r_ + 1, grid.nz)):
+          cell = base + (a * grid.ny + b) * grid.nz + cz
+          for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+            nid = nodes.sorted[jj]
+            d = wp.length(xi - nodes.x[nid])
+            if d < hsuc:
+              k_ = nid - worldid * nodes.nnode
+              wv = porous.suction_weight(nodes, k_, chi_i) * nodes.volume[k_] * cubic_w(d, hsuc)
+              ksum += wv
+              psum += wv * nodes.pressure[nid]
+    pbar = float(0.0)
+    if ksum > 0.0:
+      pbar = psum / ksum
+    pbar_out[i] = pbar
+    ksum_out[i] = ksum
+    for a in range(wp.max(c[0] - r_, 0), wp.min(c[0] + r_ + 1, grid.nx)):
+      for b in range(wp.max(c[1] - r_, 0), wp.min(c[1] + r_ + 1, grid.ny)):
+        for cz in range(wp.max(c[2] - r_, 0), wp.min(c[2] + r_ + 1, grid.nz)):
+          cell = base + (a * grid.ny + b) * grid.nz + cz
+          for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+            nid = nodes.sorted[jj]
+            r = xi - nodes.x[nid]
+            d = wp.length(r)
+            if d < 1.0e-9:
+              continue
+            k_ = nid - worldid * nodes.nnode
+            vn = nodes.volume[k_]
+            if d < h:
+              acc -= r * (cubic_dw(d, h) / d * nodes.solid[k_] * params.rho0 * vn * pri)
+            if d < hsuc:
+              cp = porous.suction_coef(nodes, k_, nodes.pressure[nid], chi_i, pbar, ksum) * vn / params.rho0
+              acc -= r * (cubic_dw(d, hsuc) / d * cp)
   v = vi + acc * dt
   # walls: viscous friction, implicit so that large viscosity stays stable. As between particles,
   # the artificial viscosity acts only on approach (it is no physical friction), so slip stays free.
@@ -314,7 +384,54 @@ def forces_integrate(
       dv = rel_new - rel
       v += dv
       add_body_impulse(colliders, poses_now, worldid, cid, xi, -m * dv, body_impulse_out)
-  xn = xi + (v + vsmooth * params.xsph) * dt
+  v_star_out[i] = v
+  vsmooth_out[i] = vsmooth
+
+
+@wp.kernel
+def fluid_integrate(
+  # Model:
+  params: FluidParams,
+  grid: Grid,
+  colliders: Colliders,
+  ncollider: int,
+  dt: float,
+  # State in:
+  poses_next: ColliderPoses,
+  nodes: ControlNodes,
+  x_in: wp.array(dtype=wp.vec3),
+  v_in: wp.array(dtype=wp.vec3),
+  vsmooth_in: wp.array(dtype=wp.vec3),
+  chi_in: wp.array(dtype=float),
+  pid_in: wp.array(dtype=int),
+  health: Health,
+  # State out:
+  x_out: wp.array(dtype=wp.vec3),
+  v_out: wp.array(dtype=wp.vec3),
+  pid_out: wp.array(dtype=int),
+  body_impulse_out: wp.array2d(dtype=wp.spatial_vector),
+):
+  worldid, k = wp.tid()
+  i = worldid * params.n + k
+  xi = x_in[i]
+  v = v_in[i]
+  h = params.h
+  m = params.mass
+  # sponge drag: this particle's shares of the implicit two-body updates of the nodes around it
+  if nodes.nnode > 0:
+    c = cell_coords(grid, xi)
+    base = worldid * grid.ncell
+    norm = 1.0 / wp.max(chi_in[i], 0.5)
+    for a in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
+      for b in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, grid.ny)):
+        for cz in range(wp.max(c[2] - 1, 0), wp.min(c[2] + 2, grid.nz)):
+          cell = base + (a * grid.ny + b) * grid.nz + cz
+          for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+            nid = nodes.sorted[jj]
+            d = wp.length(xi - nodes.x[nid])
+            if d < h:
+              v += nodes.dv[nid] * (nodes.volume[nid - worldid * nodes.nnode] * cubic_w(d, h) * norm)
+  xn = xi + (v + vsmooth_in[i] * params.xsph) * dt
   # walls: no particle ends a substep inside a solid
   for cid in range(ncollider):
     s = collider_sdf(colliders, poses_next, worldid, cid, xn, h)
@@ -403,6 +520,9 @@ class FluidState:
     self.pid_sorted = wp.zeros(N, dtype=int, device=device)
     self.rho, self.p = zf(), zf()
     self.normal = z3()
+    self.chi = zf()  # sponge nodes' kernel sum at each particle
+    self.pbar, self.ksum = zf(), zf()  # control pressure interpolated at each particle; its kernel sum
+    self.v_star, self.vsmooth = z3(), z3()  # velocity after the force phase; XSPH smoothing
     self.keys = wp.zeros(2 * N, dtype=int, device=device)
     self.values = wp.zeros(2 * N, dtype=int, device=device)
     self.cell_start = wp.zeros(ncell, dtype=int, device=device)
@@ -416,8 +536,11 @@ def sound_speed(cfg_c: float, gravity: np.ndarray, height: float) -> float:
   return 10.0 * math.sqrt(2.0 * g * max(height, 1e-6))
 
 
-def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, source: str) -> FluidModel:
+def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, source: str, keep_out=()) -> FluidModel:
   """blocks_cfg: list of (body name, body id, config, body xpos, body xmat) at load.
+
+  keep_out: (vertices, triangles) of closed surfaces (dry sponges) that a block's water does not
+  start in; a block with config["points"] gives its particles itself.
 
   The blocks share one material (mjcf.extract_instances checks config.FLUID_SHARED_KEYS).
   """
@@ -430,18 +553,21 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
   up = -gravity / gmag if gmag > 0 else np.array([0.0, 0.0, 1.0])
   raw = []
   for name, bid, cfg, xpos, xmat in blocks_cfg:
+    if cfg.get("points") is not None:  # water placed by the caller (a wet sponge's pores), world frame
+      raw.append(np.asarray(cfg["points"], dtype=float).reshape(-1, 3))
+      continue
     size = np.asarray(cfg["size"])
     counts = np.maximum(np.round(2 * size / dx).astype(int), 1)
     axes = [(np.arange(c) + 0.5) * dx - c * dx / 2 for c in counts]
     local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     raw.append(local @ xmat.T + xpos)
-  height = max(float(np.ptp(w @ up)) + dx for w in raw)
+  height = max(float(np.ptp(w @ up)) + dx for w in raw if len(w))
   c = sound_speed(first["sound_speed"], gravity, height)
   rho0 = first["density"]
   stiffness = rho0 * c * c / 7.0
   positions, blocks = [], []
   for (name, bid, cfg, xpos, xmat), world in zip(blocks_cfg, raw):
-    if gmag > 0:
+    if gmag > 0 and cfg.get("points") is None:
       # start in hydrostatic equilibrium: each particle's depth shrinks by rho0 / rho(depth) of
       # the Tait law, so the column does not first fall and then ring acoustically for seconds
       h_up = world @ up
@@ -451,6 +577,9 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
       world = world + np.outer(depth * (1.0 - 1.0 / ratio), up)
     # particles that would start inside a solid are not created (a body placed in the water)
     keep = geometry.points_clearance(colliders, mjd, world, dx, device) > 0.25 * dx
+    if cfg.get("points") is None:
+      for verts, tris in keep_out:
+        keep &= ~porous.points_inside(verts, tris, world, device)
     world = world[keep]
     if len(world) == 0:
       raise ConfigError(source, name, "size", "every particle of the block starts inside a solid geom")
@@ -505,16 +634,32 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
   return FluidModel(blocks, n, nworld, dx, p, g, wt, x0, bounds)
 
 
+def _empty_nodes(device) -> ControlNodes:
+  """Control nodes of a scene without sponges (the kernels skip them)."""
+  cn = ControlNodes()
+  cn.nnode, cn.reach, cn.h_suction = 0, 1, 0.0
+  one3 = lambda: wp.zeros(1, dtype=wp.vec3, device=device)
+  cn.x, cn.dv = one3(), one3()
+  cn.volume, cn.solid, cn.pressure = (wp.zeros(1, dtype=float, device=device) for _ in range(3))
+  cn.surface = wp.zeros(1, dtype=int, device=device)
+  cn.sorted, cn.cell_start, cn.cell_end = (wp.zeros(1, dtype=int, device=device) for _ in range(3))
+  return cn
+
+
 class FluidSolver:
-  """Runs fluid substeps against the rigid colliders."""
+  """Runs fluid substeps against the rigid colliders (and the sponges' control nodes, if any)."""
 
   def __init__(self, model: FluidModel, colliders: geometry.ColliderSet, device):
     self.model = model
     self.colliders = colliders
     self.state = FluidState(model, device)
     self.device = device
+    self.pores = None  # porous.PoreCoupling, set by the simulation when the scene has sponges
+    self._no_nodes = _empty_nodes(device)
 
-  def substep(self, poses_now: ColliderPoses, poses_next: ColliderPoses, dt: float, health: Health, body_impulse):
+  def substep(self, poses_now: ColliderPoses, poses_next: ColliderPoses, dt: float, health: Health, body_impulse, sponge_substep=None):
+    """One substep; `sponge_substep()` runs between the force phase and the integration, where the
+    implicit drag couples the two."""
     m, s = self.model, self.state
     N = m.n * m.nworld
     dim = (m.nworld, m.n)
@@ -530,21 +675,44 @@ class FluidSolver:
       outputs=[s.x_sorted, s.v_sorted, s.pid_sorted],
       device=self.device,
     )
+    pores = self.pores
+    nodes = self._no_nodes
+    if pores is not None:
+      pores.begin()
+      pores.sort_nodes()
+      nodes = pores.nodes
     cs = self.colliders
     wp.launch(
       density_pressure,
       dim=dim,
-      inputs=[m.params, m.grid, m.walls, cs.colliders, cs.ncollider, poses_now, s.x_sorted, s.cell_start, s.cell_end],
-      outputs=[s.rho, s.p, s.normal],
+      inputs=[m.params, m.grid, m.walls, cs.colliders, cs.ncollider, poses_now, nodes, s.x_sorted, s.cell_start, s.cell_end],
+      outputs=[s.rho, s.p, s.normal, s.chi],
       device=self.device,
     )
+    if pores is not None:
+      pores.pressure_pass(s)
     wp.launch(
-      forces_integrate,
+      fluid_forces,
       dim=dim,
       inputs=[
         m.params, m.grid, m.walls, cs.colliders, cs.ncollider, dt,
-        poses_now, poses_next, s.x_sorted, s.v_sorted, s.pid_sorted, s.rho, s.p, s.normal,
-        s.cell_start, s.cell_end, health,
+        poses_now, nodes, s.x_sorted, s.v_sorted, s.rho, s.p, s.normal, s.chi, s.cell_start, s.cell_end,
+      ],
+      outputs=[s.v_star, s.vsmooth, s.pbar, s.ksum, body_impulse],
+      device=self.device,
+    )
+    if pores is not None:
+      pores.lump_pass(s, poses_now, dt, body_impulse)
+    if sponge_substep is not None:
+      sponge_substep()
+    if pores is not None:
+      pores.give_back_pass(poses_next, dt, body_impulse)
+    wp.launch(
+      fluid_integrate,
+      dim=dim,
+      inputs=[
+        m.params, m.grid, cs.colliders, cs.ncollider, dt,
+        poses_next, nodes, s.x_sorted, s.v_star, s.vsmooth, s.chi, s.pid_sorted, health,
       ],
       outputs=[s.x, s.v, s.pid, body_impulse],
       device=self.device,

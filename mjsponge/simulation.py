@@ -10,7 +10,7 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
-from . import coupling, fluid, geometry, mjcf, sponge
+from . import coupling, fluid, geometry, mjcf, porous, sponge
 from .config import MAX_PER_WORLD, ConfigError
 
 
@@ -76,10 +76,12 @@ class FluidView:
 class SpongeView:
   """One sponge (`mjsponge.sponge` on a body) across all worlds."""
 
-  def __init__(self, solver: "sponge.SpongeSolver", block: "sponge.SpongeBlock"):
+  def __init__(self, solver: "sponge.SpongeSolver", block: "sponge.SpongeBlock", absorbed=None):
     self._solver, self.block = solver, block
     self.name = block.name
     self.count = block.stop - block.start
+    self._absorbed = absorbed  # porous.AbsorbedMass shared by the scene's sponges, or None
+    self._index = solver.blocks.index(block)
 
   def positions(self) -> np.ndarray:
     """Node positions, m, (nworld, nnode, 3)."""
@@ -115,9 +117,23 @@ class SpongeView:
     """Dry mass, kg, (nworld,)."""
     return np.full(self._solver.nworld, self.block.mass)
 
+  def saturation(self) -> np.ndarray:
+    """Pore saturation at each node from the last substep, in [0, 1], (nworld, nnode).
+
+    The fluid density around the node over porosity x rest density (0 in a scene without fluid).
+    """
+    s = self._solver
+    return s.saturation.numpy().reshape(s.nworld, s.nnode)[:, self.block.start : self.block.stop]
+
+  def absorbed_mass(self) -> np.ndarray:
+    """Mass of the fluid particles inside the sponge's current (deformed) tetrahedra, kg, (nworld,)."""
+    if self._absorbed is None:
+      return np.zeros(self._solver.nworld)
+    return self._absorbed()[:, self._index]
+
 
 def _default_domain(mjm, mjd, fluid_boxes, h):
-  """Union of the fluid blocks and every finite collider at load, padded."""
+  """Union of the fluid blocks (sponges included) and every finite collider at load, padded."""
   lo = np.min([b[0] for b in fluid_boxes], axis=0)
   hi = np.max([b[1] for b in fluid_boxes], axis=0)
   for g in range(mjm.ngeom):
@@ -204,39 +220,77 @@ class Simulation:
     self.health.escape_step = wp.full(nworld, fluid.INT_MAX, dtype=int, device=self.device)
     self.health.step = h
 
-    self.fluid: Optional[fluid.FluidSolver] = None
-    self.fluids = {}
-    self.nsubstep, self.substep_dt = 1, self.timestep
-    if fluid_cfg:
-      self._build_fluid(mjm, mjd, fluid_cfg, nworld)
     self.sponge: Optional[sponge.SpongeSolver] = None
     self.sponges = {}
     if sponge_cfg:
       self.sponge = sponge.SpongeSolver(sponge_cfg, mjm, mjd, self.colliders, nworld, self.device, self.source)
-      dt_max = min(self.substep_dt if self.fluid is not None else math.inf, self.sponge.dt_max)
-      self.nsubstep = max(1, math.ceil(self.timestep / dt_max - 1e-9))
-      self.substep_dt = self.timestep / self.nsubstep
-      self.sponges = {b.name: SpongeView(self.sponge, b) for b in self.sponge.blocks}
+    self.fluid: Optional[fluid.FluidSolver] = None
+    self.fluids = {}
+    self.nsubstep, self.substep_dt = 1, self.timestep
+    absorbed = None
+    if self.sponge is not None:
+      for b in self.sponge.blocks:
+        if b.config["saturation"] > 0 and not fluid_cfg:
+          raise ConfigError(
+            self.source, b.name, "saturation",
+            "a wet sponge needs an mjsponge.fluid block in the scene: its keys give the water's material",
+          )
+      fluid_cfg += self._pore_water(fluid_cfg)
+    if fluid_cfg:
+      self._build_fluid(mjm, mjd, fluid_cfg, nworld)
+    if self.sponge is not None:
+      if self.fluid is not None:
+        # the sponge shares the fluid's clock; XPBD is stable at any substep
+        self.fluid.pores = porous.PoreCoupling(self.sponge, self.fluid.model, self.device)
+        self.fluid.pores.set_substep(self.substep_dt)
+        absorbed = porous.AbsorbedMass(self.sponge, self.fluid, self.device)
+      else:
+        self.nsubstep = max(1, math.ceil(self.timestep / self.sponge.dt_max - 1e-9))
+        self.substep_dt = self.timestep / self.nsubstep
+      self.sponges = {b.name: SpongeView(self.sponge, b, absorbed) for b in self.sponge.blocks}
     self._graph = None
     self._steps_since_check = 0
+
+  def _pore_water(self, fluid_cfg) -> list:
+    """Fluid blocks '<sponge>:pores' of the particles that start a wet sponge's pores full."""
+    out = []
+    for b in self.sponge.blocks:
+      sat = b.config["saturation"]
+      if sat <= 0:
+        continue
+      cfg = dict(fluid_cfg[0][2])
+      verts = self.sponge.rest_world[b.start : b.stop]
+      cfg["points"] = porous.pore_water(verts, b.lattice.surface, b.config["porosity"], sat, cfg["spacing"], self.device)
+      out.append((f"{b.name}:pores", -1, cfg, None, None))
+    return out
 
   def _build_fluid(self, mjm, mjd, fluid_cfg, nworld):
     boxes = []
     for name, bid, cfg, xpos, xmat in fluid_cfg:
+      if cfg.get("points") is not None:
+        continue
       corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * cfg["size"]
       w = corners @ xmat.T + xpos
       boxes.append((w.min(0), w.max(0)))
+    if self.sponge is not None:
+      # sponges soak up water and carry it: the domain must hold them too
+      for b in self.sponge.blocks:
+        r = self.sponge.rest_world[b.start : b.stop]
+        boxes.append((r.min(0), r.max(0)))
     first = fluid_cfg[0][2]
     h = first["smoothing"] * first["spacing"]
     domains = [c[2]["domain"] for c in fluid_cfg if c[2]["domain"]]
     if domains:
       domain = np.concatenate([np.min([d[:3] for d in domains], 0), np.max([d[3:] for d in domains], 0)])
-      for (name, *_), (blo, bhi) in zip(fluid_cfg, boxes):
+      for (name, *_), (blo, bhi) in zip([c for c in fluid_cfg if c[2].get("points") is None], boxes):
         if np.any(blo < domain[:3]) or np.any(bhi > domain[3:]):
           raise ConfigError(self.source, name, "domain", "the initial water block lies outside the domain box")
     else:
       domain = _default_domain(mjm, mjd, boxes, h)
-    fm = fluid.build_model(fluid_cfg, mjm, mjd, self.colliders, nworld, domain, self.device, self.source)
+    keep_out = []
+    if self.sponge is not None:
+      keep_out = [(self.sponge.rest_world[b.start : b.stop], b.lattice.surface) for b in self.sponge.blocks]
+    fm = fluid.build_model(fluid_cfg, mjm, mjd, self.colliders, nworld, domain, self.device, self.source, keep_out)
     need = fm.n * nworld * 200 + fm.grid.ncell * nworld * 8  # bytes, all fluid buffers
     if self.device.is_cuda and need > self.device.free_memory:
       raise ConfigError(
@@ -273,10 +327,13 @@ class Simulation:
       extrapolate(0.0, now)
       for s in range(self.nsubstep):
         extrapolate((s + 1) * self.substep_dt, nxt)
-        if self.fluid is not None:
-          self.fluid.substep(now, nxt, self.substep_dt, self.health, self._impulse)
+        run_sponge = None
         if self.sponge is not None:
-          self.sponge.substep(nxt, self.substep_dt, self.health, self._impulse)
+          run_sponge = lambda p=nxt: self.sponge.substep(p, self.substep_dt, self.health, self._impulse)
+        if self.fluid is not None:
+          self.fluid.substep(now, nxt, self.substep_dt, self.health, self._impulse, run_sponge)
+        elif run_sponge is not None:
+          run_sponge()
         now, nxt = nxt, now
     wp.launch(
       coupling.apply_coupling,

@@ -97,6 +97,7 @@ def solve_color(
   dt: float,
   # In:
   poses: ColliderPoses,
+  inv_mass: wp.array(dtype=float),  # (nworld * nnode,) this substep's, water dragged along included
   # In/out:
   x: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
@@ -107,7 +108,7 @@ def solve_color(
   loc = tets.nodes[t]
   base = worldid * nnode
   ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)
-  w = wp.vec4(nodes.inv_mass[loc[0]], nodes.inv_mass[loc[1]], nodes.inv_mass[loc[2]], nodes.inv_mass[loc[3]])
+  w = wp.vec4(inv_mass[ids[0]], inv_mass[ids[1]], inv_mass[ids[2]], inv_mass[ids[3]])
   qinv = tets.qinv[t]
   v0 = tets.volume[t]
   dt2 = dt * dt
@@ -225,6 +226,7 @@ def contacts(
   margin: float,
   dt: float,
   poses: ColliderPoses,
+  inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
   x: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
@@ -234,7 +236,7 @@ def contacts(
   if nodes.pin_collider[k] >= 0:
     return
   i = worldid * nnode + k
-  m = nodes.mass[k]
+  m = 1.0 / inv_mass[i]
   sp = nodes.sponge[k]
   for cid in range(ncollider):
     if nodes.no_contact[sp, cid] != 0:
@@ -476,6 +478,9 @@ class SpongeSolver:
     self.x = wp.array(x0, dtype=wp.vec3, device=device)
     self.v = wp.zeros(nworld * self.nnode, dtype=wp.vec3, device=device)
     self.x_prev = wp.zeros_like(self.x)
+    self.saturation = wp.zeros(nworld * self.nnode, dtype=float, device=device)  # per node, [0, 1]
+    # per world and node: the coupling adds the water each node drags along for the substep
+    self.inv_mass = wp.array(np.tile(inv.astype(np.float32), nworld), dtype=float, device=device)
     self.lam = wp.zeros((nworld, self.ntet * NCON), dtype=float, device=device)  # XPBD multipliers, per substep
     self.momentum = wp.zeros((nworld, len(self.blocks)), dtype=wp.vec4, device=device)
     self.margin = spacing_min
@@ -498,13 +503,13 @@ class SpongeSolver:
         if b > a:
           wp.launch(
             solve_color, dim=(nw, b - a),
-            inputs=[self.tets, self.nodes, cs.colliders, nn, a, dt, poses_next, self.x, self.lam, body_impulse],
+            inputs=[self.tets, self.nodes, cs.colliders, nn, a, dt, poses_next, self.inv_mass, self.x, self.lam, body_impulse],
             device=dev,
           )
       if cs.ncollider:
         wp.launch(
           contacts, dim=(nw, nn),
-          inputs=[self.nodes, cs.colliders, cs.ncollider, nn, self.margin, dt, poses_next, self.x_prev, self.x, body_impulse],
+          inputs=[self.nodes, cs.colliders, cs.ncollider, nn, self.margin, dt, poses_next, self.inv_mass, self.x_prev, self.x, body_impulse],
           device=dev,
         )
     self.momentum.zero_()

@@ -37,3 +37,54 @@ def box_body(name, pos, half, density, quat="1 0 0 0"):
     f'<body name="{name}" pos="{pos}" quat="{quat}"><freejoint/>'
     f'<geom name="{name}" type="box" size="{half}" density="{density}"/></body>'
   )
+
+
+WET = """
+<mujoco model="{name}">
+  <extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
+  <option timestep="0.002" gravity="{gravity}"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.01"/>
+    {geoms}
+    {bodies}
+    <body name="water" pos="{water_pos}">
+      <plugin plugin="mjsponge.fluid">
+        <config key="size" value="{water_size}"/>
+        <config key="spacing" value="0.01"/>
+        <config key="domain" value="{domain}"/>
+      </plugin>
+    </body>
+  </worldbody>
+  {actuators}
+</mujoco>
+"""
+
+
+def wet(geoms="", bodies="", water_pos="0 0 0.005", water_size="0.01 0.01 0.005", domain="-0.3 -0.3 -0.01 0.3 0.3 0.5",
+        gravity="0 0 -9.81", actuators="", name="wet"):
+  """A scene with sponges and water on a 1 cm lattice (coarse, so it runs on a CPU)."""
+  return WET.format(
+    name=name, gravity=gravity, geoms=geoms, bodies=bodies, water_pos=water_pos, water_size=water_size,
+    domain=domain, actuators=actuators,
+  )
+
+
+def sponge_body(name, pos, size, **keys):
+  cfg = "".join(f'<config key="{k}" value="{v}"/>' for k, v in keys.items())
+  return (
+    f'<body name="{name}" pos="{pos}"><plugin plugin="mjsponge.sponge">'
+    f'<config key="size" value="{size}"/><config key="spacing" value="0.01"/>{cfg}</plugin></body>'
+  )
+
+
+def pool_walls(cx, cy, half, height, prefix):
+  """Four walls of a square pool of inner half width `half` centred at (cx, cy)."""
+  t = 0.005
+  out = []
+  for i, (dx, dy, sx, sy) in enumerate(
+    ((-(half + t), 0, t, half + 2 * t), (half + t, 0, t, half + 2 * t), (0, -(half + t), half + 2 * t, t), (0, half + t, half + 2 * t, t))
+  ):
+    out.append(
+      f'<geom name="{prefix}{i}" type="box" pos="{cx + dx} {cy + dy} {height / 2}" size="{sx} {sy} {height / 2}"/>'
+    )
+  return "".join(out)

@@ -1,0 +1,330 @@
+"""Sponge meets water: suction, Darcy drag, saturation, the suction reaction and the paper's scenes.
+
+Scenes run on a 1 cm lattice (water and sponge) so that they fit a CPU; the physics targets are
+the closed-form laws of PHYSICS.md section 6 and the behaviour issue 4 names.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+import mjsponge
+from scenes import pool_walls, sponge_body, wet
+
+ROOT = os.path.dirname(os.path.dirname(__file__))
+G, RHO, NU = 9.81, 1000.0, 1e-6
+
+
+def _count(sim):
+  return sum(v.positions().shape[1] for v in sim.fluids.values())
+
+
+def _all_particles(sim):
+  return np.concatenate([v.positions() for v in sim.fluids.values()], axis=1)
+
+
+# -- absorption: five sponges in five pools of one scene -------------------------------------
+
+VARIANTS = [  # (suction Pa, porosity)
+  (300.0, 0.9), (600.0, 0.9), (900.0, 0.9), (600.0, 0.7), (600.0, 0.8),
+]
+POOL = 0.045  # inner half width, m
+DEPTH = 0.02
+
+
+def _pools_xml():
+  geoms, bodies = [], []
+  for i, (suction, phi) in enumerate(VARIANTS):
+    cx = i * 0.11
+    geoms.append(pool_walls(cx, 0.0, POOL, 0.06, f"w{i}_"))
+    bodies.append(sponge_body(f"s{i}", f"{cx} 0 0.0401", "0.02 0.02 0.04", suction=suction, porosity=phi,
+                              permeability=1e-8, iterations=4))
+    bodies.append(
+      f'<body name="water{i}" pos="{cx} 0 {DEPTH / 2}"><plugin plugin="mjsponge.fluid">'
+      f'<config key="size" value="{POOL} {POOL} {DEPTH / 2}"/><config key="spacing" value="0.01"/>'
+      f'<config key="domain" value="-0.06 -0.06 -0.01 {0.11 * len(VARIANTS)} 0.06 0.15"/></plugin></body>'
+    )
+  xml = wet(geoms="".join(geoms), bodies="".join(bodies), name="pools")
+  # the builder's own drop of water is not wanted here
+  start = xml.index('<body name="water" ')
+  return xml[:start] + xml[xml.index("</body>", start) + len("</body>"):]
+
+
+@pytest.fixture(scope="module")
+def pools():
+  sim = mjsponge.load(_pools_xml(), device="cpu")
+  n0 = _count(sim)
+  x0 = {k: v.positions()[0].mean(0) for k, v in sim.sponges.items()}
+  times, absorbed = [], []
+  while sim.time < 2.0 - 1e-9:
+    sim.step(25)
+    times.append(sim.time)
+    absorbed.append([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(len(VARIANTS))])
+  drift = {k: np.linalg.norm(v.positions()[0].mean(0)[:2] - x0[k][:2]) for k, v in sim.sponges.items()}
+  return dict(sim=sim, n0=n0, t=np.array(times), m=np.array(absorbed), drift=drift)
+
+
+@pytest.mark.slow
+def test_absorption_rises_levels_off_and_is_monotone(pools):
+  t, m = pools["t"], pools["m"]
+  assert _count(pools["sim"]) == pools["n0"]
+  early, late = m[t <= 0.1].mean(0), m[t >= 1.5].mean(0)
+  for i in range(len(VARIANTS)):
+    assert late[i] > early[i] + 5 * 1e-3, f"sponge {VARIANTS[i]} took up no water ({early[i]:.4f} -> {late[i]:.4f} kg)"
+    # levels off: the last half second changes the absorbed mass by under 10% of what was taken up
+    last = m[t >= 1.5, i]
+    assert np.ptp(last) < 0.1 * (late[i] - m[0, i]) + 2e-3, f"sponge {VARIANTS[i]} still absorbing: {last}"
+  # more suction holds more water (porosity 0.9): variants 0, 1, 2
+  assert late[0] < late[1] < late[2], late
+  # more porosity holds more water (suction 600): variants 3 (0.7), 4 (0.8), 1 (0.9)
+  assert late[3] < late[4] < late[1], late
+
+
+@pytest.mark.slow
+def test_sponge_standing_in_water_stays_put(pools):
+  # horizontal drift of each sponge's centroid over 2 s: under 10% of its largest half extent
+  for name, d in pools["drift"].items():
+    assert d < 0.1 * 0.04, f"{name} drifted {d * 1e3:.2f} mm"
+
+
+# -- capillary rise ----------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+  strict=True,
+  reason="known gap (NOTES.md): on the 1 cm lattice the wet zone reaches ~55% of p_c/(rho g); "
+  "the SPH gradient of the control pressure is diluted where the kernel leaves the sponge",
+)
+def test_capillary_rise_reaches_pc_over_rho_g():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_in_water.xml"), device="cpu")
+  pc = sim.sponges["sponge"].block.config["suction"]
+  sim.step(int(round(1.5 / sim.timestep)))
+  x = sim.fluids["water"].positions()[0]
+  r = np.abs(x[:, :2]).max(1)
+  pool = np.percentile(x[r > 0.03, 2], 95)
+  core = r < 0.01
+  front = np.percentile(x[core, 2], 98)
+  rise = front - pool
+  assert abs(rise - pc / (RHO * G)) < 0.25 * pc / (RHO * G), f"rise {rise:.4f} m, expected {pc / (RHO * G):.4f}"
+
+
+# -- Darcy drainage through a pinned saturated slab --------------------------------------------
+
+
+def _darcy_xml():
+  geoms, bodies = [], []
+  for i, k in enumerate((1e-9, 1e-10)):
+    cx = i * 0.15
+    bodies.append(
+      f'<body name="frame{i}" pos="{cx} 0 0.1">'
+      f'<geom name="px{i}a" type="box" pos="-0.035 0 0" size="0.01 0.04 0.03"/>'
+      f'<geom name="px{i}b" type="box" pos="0.035 0 0" size="0.01 0.04 0.03"/></body>'
+    )
+    bodies.append(sponge_body(f"slab{i}", f"{cx} 0 0.1", "0.04 0.03 0.02", suction=0, permeability=k, saturation=1,
+                              young=1e6, pin=f"frame{i}", iterations=4))
+  return wet(geoms="".join(geoms), bodies="".join(bodies), water_pos="-0.2 0 0.005", name="darcy",
+             domain="-0.25 -0.1 -0.01 0.25 0.1 0.2")
+
+
+@pytest.mark.slow
+def test_darcy_drainage_velocity():
+  sim = mjsponge.load(_darcy_xml(), device="cpu")
+  n0 = _count(sim)
+  speeds = []
+  for i, k in enumerate((1e-9, 1e-10)):
+    speeds.append([])
+  while sim.time < 0.2 - 1e-9:
+    sim.step(5)
+    if sim.time < 0.05:
+      continue
+    for i in range(2):
+      view = sim.fluids[f"slab{i}:pores"]
+      x, v = view.positions()[0], view.velocities()[0]
+      # interior particles only: more than one kernel support from the slab's faces
+      c = np.array([i * 0.15, 0.0, 0.1])
+      inner = np.all(np.abs(x - c) < np.array([0.025, 0.01, 0.01]), 1)
+      speeds[i].append(-v[inner, 2].mean())
+  assert _count(sim) == n0
+  for i, k in enumerate((1e-9, 1e-10)):
+    expect = k * G / (NU * 0.9)
+    got = np.mean(speeds[i])
+    assert abs(got - expect) < 0.2 * expect, f"K={k}: {got:.5f} m/s, Darcy {expect:.5f}"
+  ratio = np.mean(speeds[0]) / np.mean(speeds[1])
+  assert 7 < ratio < 13, ratio
+
+
+# -- squeezing a saturated sponge between plates -----------------------------------------------
+
+
+def _squeeze_xml():
+  bodies = []
+  for i, k in enumerate((1e-9, 1e-10)):
+    cx = i * 0.15
+    bodies.append(f'<body name="plate{i}" mocap="true" pos="{cx} 0 0.0451"><geom type="box" size="0.05 0.05 0.005"/></body>')
+    bodies.append(sponge_body(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=1000, permeability=k, saturation=1,
+                              iterations=4))
+  return wet(bodies="".join(bodies), water_pos="-0.15 0 0.005", name="squeeze", domain="-0.3 -0.15 -0.01 0.4 0.15 0.2")
+
+
+@pytest.fixture(scope="module")
+def squeeze():
+  sim = mjsponge.load(_squeeze_xml(), device="cpu")
+  n0 = _count(sim)
+  travel_total, speed = 0.024, 0.04  # to 40% of the 4 cm thickness at 4 cm/s
+  mocap0 = sim.data.mocap_pos.numpy().copy()
+  rec = {"t": [], "travel": [], "m": []}
+  m0 = [sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(2)]
+  while sim.time < travel_total / speed + 0.3 - 1e-9:
+    travel = min(speed * sim.time, travel_total)
+    mp = mocap0.copy()
+    mp[..., 2] -= travel
+    sim.data.mocap_pos.assign(mp)
+    sim.step(5)
+    rec["t"].append(sim.time)
+    rec["travel"].append(travel)
+    rec["m"].append([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(2)])
+  return dict(sim=sim, n0=n0, m0=np.array(m0), **{k: np.array(v) for k, v in rec.items()})
+
+
+@pytest.mark.slow
+def test_squeezed_sponge_loses_water_slower_when_less_permeable(squeeze):
+  assert _count(squeeze["sim"]) == squeeze["n0"]
+  m0, m, t = squeeze["m0"], squeeze["m"], squeeze["t"]
+  lost_end = 1.0 - m[-1] / m0
+  assert lost_end[0] >= 0.5, f"the permeable sponge kept {m[-1, 0]:.4f} of {m0[0]:.4f} kg"
+  early = np.argmin(np.abs(t - 0.3))
+  lost_early = 1.0 - m[early] / m0
+  assert lost_early[1] < lost_early[0] - 0.05, f"after 0.3 s: lost {lost_early}"
+
+
+# -- momentum of water + sponge in a closed box, no gravity ------------------------------------
+
+
+def _box_xml():
+  walls = []
+  for i, (p, s) in enumerate((("-0.06 0 0", "0.005 0.065 0.065"), ("0.06 0 0", "0.005 0.065 0.065"),
+                              ("0 -0.06 0", "0.065 0.005 0.065"), ("0 0.06 0", "0.065 0.005 0.065"),
+                              ("0 0 -0.06", "0.065 0.065 0.005"), ("0 0 0.06", "0.065 0.065 0.005"))):
+    walls.append(f'<geom name="b{i}" type="box" pos="{p}" size="{s}" density="200"/>')
+  box = f'<body name="box" pos="0 0 0.2"><freejoint/>{"".join(walls)}</body>'
+  sp = sponge_body("sponge", "0.02 0 0.2", "0.02 0.02 0.02", iterations=4, saturation=0.5)
+  return wet(bodies=box + sp, water_pos="-0.03 0 0.2", water_size="0.02 0.05 0.05", gravity="0 0 0",
+             domain="-0.2 -0.2 0 0.2 0.2 0.4", name="closed_box")
+
+
+@pytest.mark.slow
+def test_momentum_of_water_sponge_and_box_is_conserved():
+  sim = mjsponge.load(_box_xml(), device="cpu")
+  n0 = _count(sim)
+  w = sim.fluids["water"]
+  w.set_velocities(np.array([0.3, 0.1, 0.0]))
+  mjm = sim.mj_model
+  box = mjm.body("box").id
+  mbox = mjm.body_subtreemass[box]
+  node_m = sim.sponge.nodes.mass.numpy()
+
+  def momentum():
+    p = sum(v.particle_mass * v.velocities()[0].sum(0) for v in sim.fluids.values())
+    p = p + (node_m[:, None] * sim.sponges["sponge"].velocities()[0]).sum(0)
+    return p + mbox * sim.data.qvel.numpy()[0, :3]
+
+  p0 = momentum()
+  for _ in range(10):
+    sim.step(10)
+    p = momentum()
+    assert np.linalg.norm(p - p0) < 0.01 * np.linalg.norm(p0), (p, p0)
+  assert _count(sim) == n0
+
+
+# -- the wet weight a holder carries -----------------------------------------------------------
+
+
+def _hang_xml():
+  holder = (
+    '<body name="holder" pos="0 0 0.3"><joint name="lift" type="slide" axis="0 0 1" damping="5"/>'
+    '<geom name="holder" type="box" size="0.04 0.04 0.006" density="500"/></body>'
+  )
+  plates = "".join(
+    f'<body name="squeeze{i}" mocap="true" pos="{s * 0.045} 0 0.275"><geom type="box" size="0.01 0.05 0.02"/></body>'
+    for i, s in enumerate((-1, 1))
+  )
+  sp = sponge_body("sponge", "0 0 0.28", "0.03 0.03 0.02", pin="holder", saturation=1, suction=1000, iterations=6,
+                   damping=5)
+  act = '<actuator><position name="lift" joint="lift" kp="2000" kv="20"/></actuator>'
+  return wet(bodies=holder + plates + sp, actuators=act, name="wet_hang")
+
+
+@pytest.mark.slow
+def test_wet_weight_on_the_holder_and_squeezing_lightens_it():
+  sim = mjsponge.load(_hang_xml(), device="cpu")
+  n0 = _count(sim)
+  sp = sim.sponges["sponge"]
+  mbody = sim.mj_model.body("holder").mass[0]
+
+  def settle_force(seconds):
+    forces = []
+    end = sim.time + seconds
+    while sim.time < end - 1e-9:
+      sim.step(5)
+      forces.append(sim.data.actuator_force.numpy()[0, 0])
+    return np.mean(forces[-20:])
+
+  f_wet = settle_force(0.6)
+  absorbed = sp.absorbed_mass()[0]
+  expect = (mbody + sp.mass()[0] + absorbed) * G
+  assert absorbed > 0.5 * sp.volume()[0] * 0.9 * RHO * 0.5, f"the sponge kept only {absorbed:.4f} kg"
+  assert abs(f_wet - expect) < 0.05 * expect, f"holder carries {f_wet:.3f} N, expected {expect:.3f} N"
+  # squeeze from the sides by 40%: water leaves and the holder's load falls
+  mocap0 = sim.data.mocap_pos.numpy().copy()
+  steps = 0
+  while steps < 150:
+    travel = min(0.024 * steps / 100.0, 0.012)
+    mp = mocap0.copy()
+    mp[0, 0, 0] += travel
+    mp[0, 1, 0] -= travel
+    sim.data.mocap_pos.assign(mp)
+    sim.step(2)
+    steps += 1
+  f_squeezed = settle_force(0.2)
+  assert sp.absorbed_mass()[0] < 0.8 * absorbed
+  assert f_squeezed < f_wet - 0.3 * (absorbed - sp.absorbed_mass()[0]) * G, (f_wet, f_squeezed)
+  assert _count(sim) == n0
+
+
+# -- the paper's scenes ------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_dam_break_carries_the_sponge_downstream():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "dam_break_sponge.xml"), device="cpu")
+  n0 = _count(sim)
+  sp = sim.sponges["sponge"]
+  x0 = sp.positions()[0]
+  length = np.ptp(x0[:, 0])
+  sim.step(int(round(1.2 / sim.timestep)))
+  moved = sp.positions()[0][:, 0].mean() - x0[:, 0].mean()
+  assert moved >= length, f"the sponge moved {moved:.3f} m, its length is {length:.3f} m"
+  assert _count(sim) == n0
+
+
+@pytest.mark.slow
+def test_wringing_releases_water():
+  sim = mjsponge.load(os.path.join(ROOT, "models", "wring.xml"), device="cpu")
+  n0 = _count(sim)
+  sp = sim.sponges["sponge"]
+  sim.step(100)  # let it settle
+  before = sp.absorbed_mass()[0]
+  ctrl = np.zeros((1, 2), dtype=np.float32)
+  steps = int(round(1.0 / sim.timestep))
+  for k in range(steps):
+    a = 0.5 * np.pi * min(1.0, (k + 1) / (0.7 * steps))
+    ctrl[0] = (a, -a)
+    sim.data.ctrl.assign(ctrl)
+    sim.step(1)
+  qpos = sim.data.qpos.numpy()[0]
+  assert qpos[0] - qpos[1] > 0.8 * np.pi, f"the grips turned only {np.degrees(qpos[0] - qpos[1]):.0f} degrees"
+  after = sp.absorbed_mass()[0]
+  assert after < 0.8 * before, f"absorbed {before:.4f} -> {after:.4f} kg"
+  assert _count(sim) == n0
