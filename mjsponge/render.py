@@ -54,7 +54,7 @@ class Style:
   water_ior: float = 1.33
   water_absorption: tuple = (16.0, 6.0, 3.0)  # 1/m per channel: 5 cm of water keeps 45/74/86 %
   water_color: tuple = (0.02, 0.16, 0.26)  # what deep water scatters back
-  water_iso: float = 0.5  # surface level of the normalised density
+  water_iso: float = 0.3  # surface level of the normalised density (1 in the bulk); low enough for thin sheets
   water_step: float = 0.2  # march step in SPH support radii
 
   def look(self) -> shading.Look:
@@ -257,16 +257,6 @@ def _render_context(mjm, nworld, width, height, rays, seg: bool):
   return rc
 
 
-def _saturation(solver) -> wp.array:
-  """The sponge nodes' saturation on the device (zeros until the solver has it)."""
-  s = getattr(solver, "saturation", None)
-  if s is None:
-    if getattr(solver, "_render_zero_saturation", None) is None:
-      solver._render_zero_saturation = wp.zeros(solver.nworld * solver.nnode, dtype=float, device=solver.device)
-    s = solver._render_zero_saturation
-  return s
-
-
 class Renderer:
   """Renders one camera of every world of a Simulation into (nworld, height, width, 3) uint8.
 
@@ -410,6 +400,19 @@ class Renderer:
     self._x = wp.zeros_like(s.x)
     self._mesh = wp.Mesh(points=self._x, indices=self._tri_global, groups=self._tri_groups)
     self._rest = wp.array(s.rest_world.astype(np.float32), dtype=wp.vec3)
+    # interior lattice neighbours of the surface nodes, for the saturation they are drawn with
+    surface = np.zeros(s.nnode, dtype=bool)
+    pairs = []
+    for b in s.blocks:
+      surface[b.lattice.surface_nodes + b.start] = True
+      t = b.lattice.tets + b.start
+      pairs += [t[:, [i, j]] for i in range(4) for j in range(4) if i != j]
+    pairs = np.unique(np.concatenate(pairs), axis=0)
+    pairs = pairs[surface[pairs[:, 0]] & ~surface[pairs[:, 1]]]
+    counts = np.bincount(pairs[:, 0], minlength=s.nnode)
+    self._nbr_offsets = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=int)
+    self._nbrs = wp.array(pairs[:, 1].astype(np.int32) if len(pairs) else np.zeros(1, np.int32), dtype=int)
+    self._saturation = wp.zeros(self.nworld * s.nnode, dtype=float)
     self._normals = wp.zeros(self.nworld * s.nnode, dtype=wp.vec3)
 
   def _setup_fluid(self):
@@ -524,13 +527,15 @@ class Renderer:
                       outputs=[self._edge_sum])
             wp.launch(shading.smooth_step, dim=(nw, self._surf_nodes.shape[0]),
                       inputs=[s.nnode, self._surf_nodes, self._inv_degree, factor, self._edge_sum], outputs=[self._x])
+        wp.launch(shading.surface_saturation, dim=(nw, s.nnode),
+                  inputs=[s.nnode, self._nbr_offsets, self._nbrs, s.saturation], outputs=[self._saturation])
         self._normals.zero_()
         wp.launch(shading.vertex_normals, dim=(nw, len(self._tri)), inputs=[s.nnode, self._tri, self._x], outputs=[self._normals])
         self._mesh.refit()
         wp.launch(
           shading.shade_sponge, dim=dim,
           inputs=[s.nnode, self._mesh.id, self._tri_global, self._rest, self._look, self._view, self._lights,
-                  self._normals, _saturation(s)],
+                  self._normals, self._saturation],
           outputs=[self._color, self._dist],
         )
       color, dist = self._color, self._dist

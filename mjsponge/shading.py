@@ -272,6 +272,32 @@ def smooth_step(
   x[i] = x[i] + (sum_in[i] * inv_degree[k] - x[i]) * factor
 
 
+@wp.kernel
+def surface_saturation(
+  nnode: int,
+  offsets: wp.array(dtype=int),  # (nnode + 1,) CSR rows of the interior neighbours of each node
+  neighbours: wp.array(dtype=int),
+  saturation_in: wp.array(dtype=float),
+  saturation_out: wp.array(dtype=float),
+):
+  """The saturation a surface node is drawn with: at least that of the layer beneath it.
+
+  A surface node's own value counts the fluid in a kernel that reaches half outside the sponge,
+  so a soaked sponge would show about half-wet skin; the interior neighbours see whole kernels.
+  """
+  worldid, k = wp.tid()
+  base = worldid * nnode
+  s = saturation_in[base + k]
+  a = offsets[k]
+  b = offsets[k + 1]
+  if b > a:
+    mean = float(0.0)
+    for j in range(a, b):
+      mean += saturation_in[base + neighbours[j]]
+    s = wp.max(s, mean / float(b - a))
+  saturation_out[base + k] = s
+
+
 @wp.func
 def _hash3(c: wp.vec3i):
   """Three pseudo-random numbers in [0, 1) for an integer lattice cell."""

@@ -104,7 +104,8 @@ def write_video(
     path: the video file (.mp4, .gif, ...).
     camera, width, height, **render_options: as for `Renderer` (ignored if `renderer` is given).
     separate: with several worlds, one file per world (`world_paths`) rather than a tiled video.
-    control: called as control(sim, frame) before the steps leading to each frame (set ctrl here).
+    control: called as control(sim) before every MuJoCo step (set ctrl or mocap poses from
+      sim.time here); without it the steps between two frames run in one call.
     progress: a tqdm progress bar.
   """
   import mediapy  # pylint: disable=import-outside-toplevel
@@ -140,9 +141,12 @@ def write_video(
     with tqdm(total=frames, unit="frame", desc="rendering", disable=not progress, dynamic_ncols=True) as bar:
       for k in range(frames):
         if k:
-          if control is not None:
-            control(sim, k)
-          sim.step(steps)
+          if control is None:
+            sim.step(steps)
+          else:
+            for _ in range(steps):
+              control(sim)
+              sim.step(1)
         images = r.render()
         if separate:
           for wr, img in zip(writers, images):
