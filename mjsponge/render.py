@@ -49,7 +49,7 @@ class Style:
   sky_horizon: tuple = (0.86, 0.89, 0.93)
   sky_ground: tuple = (0.36, 0.36, 0.38)
   sponge_color: tuple = (0.97, 0.80, 0.22)  # dry foam
-  sponge_wet: tuple = (0.48, 0.42, 0.30)  # colour factor at full saturation
+  sponge_wet: tuple = (0.42, 0.36, 0.26)  # colour factor at full saturation
   pore_size: float = 0.003  # m, in the sponge's rest frame
   water_ior: float = 1.33
   water_absorption: tuple = (16.0, 6.0, 3.0)  # 1/m per channel: 5 cm of water keeps 45/74/86 %

@@ -385,6 +385,6 @@ def shade_sponge(
   albedo = wp.cw_mul(look.sponge_color, wet) * cavity
   # wet foam glistens a little
   p = o + d * q.t
-  col = shade(lights, worldid, view.rot[worldid][:, 2], p, n, d, albedo, 0.03 + 0.35 * sat, 24.0 + 40.0 * sat)
+  col = shade(lights, worldid, view.rot[worldid][:, 2], p, n, d, albedo, 0.03 + 0.2 * sat, 24.0 + 40.0 * sat)
   color[worldid, pix] = col
   dist[worldid, pix] = q.t
