@@ -413,6 +413,12 @@ class Simulation:
     """Coupling wrench applied in the last step, (nworld, nbody, 6) [force N, torque N m] at body com."""
     return self._impulse.numpy() / self.timestep
 
+  def render(self, camera=None, width: int = 640, height: int = 480, **kwargs) -> np.ndarray:
+    """Images of every world, numpy (nworld, height, width, 3) uint8: see `mjsponge.render.render`."""
+    from .render import render  # pylint: disable=import-outside-toplevel
+
+    return render(self, camera, width, height, **kwargs)
+
 
 def load(path_or_xml: Union[str, "os.PathLike"], nworld: int = 1, device=None, **kwargs) -> Simulation:
   """Loads an MJCF file (or XML string) with mjsponge plugin instances.
