@@ -255,7 +255,7 @@ def test_two_worlds_in_different_states_give_different_images(depth_scene):
 
 def test_named_camera_matches_the_same_free_camera(depth_scene):
   sim, wet, _, img, _ = depth_scene
-  named = render.render(sim, "side", W, H)
+  named = sim.render("side", W, H)
   assert named.shape == (2, H, W, 3) and named.dtype == np.uint8
   assert (np.abs(named.astype(int) - img).max(-1) > 8).mean() < 0.01
   # no camera given: the scene's first camera
