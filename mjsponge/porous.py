@@ -296,9 +296,9 @@ def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, sat
   """
   pitch = spacing / (porosity * saturation) ** (1.0 / 3.0)
   lo, hi = surface_verts.min(0), surface_verts.max(0)
-  counts = np.maximum(np.floor((hi - lo) / pitch).astype(int), 1)
-  start = 0.5 * (lo + hi) - 0.5 * (counts - 1) * pitch
-  axes = [start[a] + pitch * np.arange(counts[a]) for a in range(3)]
+  counts = np.maximum(np.round((hi - lo) / pitch).astype(int), 1)
+  step = (hi - lo) / counts  # cell centres of a grid that fills the bounding box exactly
+  axes = [lo[a] + step[a] * (np.arange(counts[a]) + 0.5) for a in range(3)]
   grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
   return grid[points_inside(surface_verts, tris, grid, device)]
 
@@ -322,6 +322,8 @@ class PoreCoupling:
       sl = slice(b.start, b.stop)
       v = np.zeros(lat.nnode)
       np.add.at(v, lat.tets.ravel(), lat.spacing**3 / 48.0)  # a quarter of each tet's l^3 / 12
+      # pinned nodes lie inside their body's geom, which the fluid already sees as a wall
+      v[sponge.nodes.pin_collider.numpy()[sl] >= 0] = 0.0
       vol[sl] = v
       suction[sl] = cfg["suction"]
       surface[b.start + lat.surface_nodes] = 1

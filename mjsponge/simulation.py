@@ -285,6 +285,12 @@ class Simulation:
       for (name, *_), (blo, bhi) in zip([c for c in fluid_cfg if c[2].get("points") is None], boxes):
         if np.any(blo < domain[:3]) or np.any(bhi > domain[3:]):
           raise ConfigError(self.source, name, "domain", "the initial water block lies outside the domain box")
+      for b in self.sponge.blocks if self.sponge is not None else ():
+        r = self.sponge.rest_world[b.start : b.stop]
+        if np.any(r.min(0) < domain[:3]) or np.any(r.max(0) > domain[3:]):
+          raise ConfigError(
+            self.source, fluid_cfg[0][0], "domain", f"sponge '{b.name}' lies outside the domain box; water it holds could not follow it"
+          )
     else:
       domain = _default_domain(mjm, mjd, boxes, h)
     keep_out = []

@@ -14,7 +14,7 @@
       <plugin plugin="mjsponge.fluid">
         <config key="size" value="0.06 0.05 0.1"/>
         <config key="spacing" value="0.01"/>
-        <config key="domain" value="-0.02 -0.07 -0.01 0.62 0.07 0.4"/>
+        <config key="domain" value="-0.3 -0.3 -0.01 0.9 0.3 0.8"/>
       </plugin>
     </body>
     <body name="sponge" pos="0.25 0 0.0201">

@@ -9,11 +9,11 @@
     <geom name="floor" type="plane" size="0.5 0.5 0.01" rgba="0.8 0.8 0.8 1"/>
     <body name="left" pos="-0.09 0 0.15">
       <joint name="left" type="hinge" axis="1 0 0" damping="0.05"/>
-      <geom name="left" type="box" size="0.015 0.035 0.035" density="500" rgba="0.3 0.3 0.35 1"/>
+      <geom name="left" type="box" size="0.015 0.035 0.035" density="8000" rgba="0.3 0.3 0.35 1"/>
     </body>
     <body name="right" pos="0.09 0 0.15">
       <joint name="right" type="hinge" axis="1 0 0" damping="0.05"/>
-      <geom name="right" type="box" size="0.015 0.035 0.035" density="500" rgba="0.3 0.3 0.35 1"/>
+      <geom name="right" type="box" size="0.015 0.035 0.035" density="8000" rgba="0.3 0.3 0.35 1"/>
     </body>
     <body name="sponge" pos="0 0 0.15">
       <plugin plugin="mjsponge.sponge">

@@ -51,7 +51,7 @@ WET = """
       <plugin plugin="mjsponge.fluid">
         <config key="size" value="{water_size}"/>
         <config key="spacing" value="0.01"/>
-        <config key="domain" value="{domain}"/>
+        <config key="domain" value="{domain}"/>{fluid_extra}
       </plugin>
     </body>
   </worldbody>
@@ -61,11 +61,11 @@ WET = """
 
 
 def wet(geoms="", bodies="", water_pos="0 0 0.005", water_size="0.01 0.01 0.005", domain="-0.3 -0.3 -0.01 0.3 0.3 0.5",
-        gravity="0 0 -9.81", actuators="", name="wet"):
+        gravity="0 0 -9.81", actuators="", name="wet", fluid_extra=""):
   """A scene with sponges and water on a 1 cm lattice (coarse, so it runs on a CPU)."""
   return WET.format(
     name=name, gravity=gravity, geoms=geoms, bodies=bodies, water_pos=water_pos, water_size=water_size,
-    domain=domain, actuators=actuators,
+    domain=domain, actuators=actuators, fluid_extra=fluid_extra,
   )
 
 

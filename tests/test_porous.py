@@ -92,11 +92,6 @@ def test_sponge_standing_in_water_stays_put(pools):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-  strict=True,
-  reason="known gap (NOTES.md): on the 1 cm lattice the wet zone reaches ~55% of p_c/(rho g); "
-  "the SPH gradient of the control pressure is diluted where the kernel leaves the sponge",
-)
 def test_capillary_rise_reaches_pc_over_rho_g():
   sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_in_water.xml"), device="cpu")
   pc = sim.sponges["sponge"].block.config["suction"]
@@ -107,6 +102,7 @@ def test_capillary_rise_reaches_pc_over_rho_g():
   core = r < 0.01
   front = np.percentile(x[core, 2], 98)
   rise = front - pool
+  print(f"capillary rise {rise:.4f} m, p_c/(rho g) = {pc / (RHO * G):.4f} m")
   assert abs(rise - pc / (RHO * G)) < 0.25 * pc / (RHO * G), f"rise {rise:.4f} m, expected {pc / (RHO * G):.4f}"
 
 
@@ -164,8 +160,10 @@ def _squeeze_xml():
     cx = i * 0.15
     bodies.append(f'<body name="plate{i}" mocap="true" pos="{cx} 0 0.0451"><geom type="box" size="0.05 0.05 0.005"/></body>')
     bodies.append(sponge_body(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=1000, permeability=k, saturation=1,
-                              iterations=4))
-  return wet(bodies="".join(bodies), water_pos="-0.15 0 0.005", name="squeeze", domain="-0.3 -0.15 -0.01 0.4 0.15 0.2")
+                              young=1e4, iterations=4))
+  # stiffer water than the default (10 sqrt(2 g H) of a 1 cm puddle): squeezing must not just compress it
+  return wet(bodies="".join(bodies), water_pos="-0.15 0 0.005", name="squeeze", domain="-0.5 -0.5 -0.01 0.6 0.5 0.6",
+             fluid_extra='<config key="sound_speed" value="10"/>')
 
 
 @pytest.fixture(scope="module")
@@ -176,7 +174,7 @@ def squeeze():
   mocap0 = sim.data.mocap_pos.numpy().copy()
   rec = {"t": [], "travel": [], "m": []}
   m0 = [sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(2)]
-  while sim.time < travel_total / speed + 0.3 - 1e-9:
+  while sim.time < travel_total / speed + 0.6 - 1e-9:
     travel = min(speed * sim.time, travel_total)
     mp = mocap0.copy()
     mp[..., 2] -= travel
@@ -244,10 +242,10 @@ def test_momentum_of_water_sponge_and_box_is_conserved():
 def _hang_xml():
   holder = (
     '<body name="holder" pos="0 0 0.3"><joint name="lift" type="slide" axis="0 0 1" damping="5"/>'
-    '<geom name="holder" type="box" size="0.04 0.04 0.006" density="500"/></body>'
+    '<geom name="holder" type="box" size="0.04 0.04 0.006" density="8000"/></body>'
   )
   plates = "".join(
-    f'<body name="squeeze{i}" mocap="true" pos="{s * 0.045} 0 0.275"><geom type="box" size="0.01 0.05 0.02"/></body>'
+    f'<body name="squeeze{i}" mocap="true" pos="{s * 0.045} 0 0.27"><geom type="box" size="0.01 0.05 0.013"/></body>'
     for i, s in enumerate((-1, 1))
   )
   sp = sponge_body("sponge", "0 0 0.28", "0.03 0.03 0.02", pin="holder", saturation=1, suction=1000, iterations=6,
@@ -276,11 +274,11 @@ def test_wet_weight_on_the_holder_and_squeezing_lightens_it():
   expect = (mbody + sp.mass()[0] + absorbed) * G
   assert absorbed > 0.5 * sp.volume()[0] * 0.9 * RHO * 0.5, f"the sponge kept only {absorbed:.4f} kg"
   assert abs(f_wet - expect) < 0.05 * expect, f"holder carries {f_wet:.3f} N, expected {expect:.3f} N"
-  # squeeze from the sides by 40%: water leaves and the holder's load falls
+  # squeeze from the sides to half the width: water leaves and the holder's load falls
   mocap0 = sim.data.mocap_pos.numpy().copy()
   steps = 0
   while steps < 150:
-    travel = min(0.024 * steps / 100.0, 0.012)
+    travel = min(0.04 * steps / 100.0, 0.02)
     mp = mocap0.copy()
     mp[0, 0, 0] += travel
     mp[0, 1, 0] -= travel
