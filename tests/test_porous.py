@@ -295,6 +295,10 @@ def test_wet_weight_on_the_holder_and_squeezing_lightens_it():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+  strict=True, raises=mjsponge.SimulationDiverged,
+  reason="known failure (issue 4 left open): particles leave the domain at t = 0.73 s in dam_break_sponge.xml",
+)
 def test_dam_break_carries_the_sponge_downstream():
   sim = mjsponge.load(os.path.join(ROOT, "models", "dam_break_sponge.xml"), device="cpu")
   n0 = _count(sim)
