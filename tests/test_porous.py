@@ -128,9 +128,7 @@ def _darcy_xml():
 def test_darcy_drainage_velocity():
   sim = mjsponge.load(_darcy_xml(), device="cpu")
   n0 = _count(sim)
-  speeds = []
-  for i, k in enumerate((1e-9, 1e-10)):
-    speeds.append([])
+  speeds = [[], []]
   while sim.time < 0.2 - 1e-9:
     sim.step(5)
     if sim.time < 0.05:
