@@ -19,22 +19,11 @@ import warp as wp
 from . import geometry
 from .geometry import ColliderPoses, Colliders, add_body_impulse, collider_point_velocity, collider_sdf
 from . import porous
+from .grid import Grid, cell_coords, cell_keys, cell_ranges, make_grid
 from .porous import ControlNodes
 from .sph import cohesion_c, cubic_dw, cubic_w, table_lookup, wall_table
 
 INT_MAX = 2147483647
-
-
-@wp.struct
-class Grid:
-  """Uniform cell grid over the fluid domain, cell size = kernel support."""
-
-  origin: wp.vec3
-  inv_cell: float
-  nx: int
-  ny: int
-  nz: int
-  ncell: int  # cells per world
 
 
 @wp.struct
@@ -73,45 +62,6 @@ class Health:
   nan_step: wp.array(dtype=int)
   escape_step: wp.array(dtype=int)
   step: wp.array(dtype=int)  # (nworld,) MuJoCo steps taken since load or reset
-
-
-@wp.func
-def cell_coords(grid: Grid, x: wp.vec3):
-  u = (x - grid.origin) * grid.inv_cell
-  i = wp.clamp(int(wp.floor(u[0])), 0, grid.nx - 1)
-  j = wp.clamp(int(wp.floor(u[1])), 0, grid.ny - 1)
-  k = wp.clamp(int(wp.floor(u[2])), 0, grid.nz - 1)
-  return wp.vec3i(i, j, k)
-
-
-@wp.kernel
-def cell_keys(
-  grid: Grid,
-  n: int,
-  x_in: wp.array(dtype=wp.vec3),
-  keys_out: wp.array(dtype=int),
-  values_out: wp.array(dtype=int),
-):
-  worldid, k = wp.tid()
-  i = worldid * n + k
-  c = cell_coords(grid, x_in[i])
-  keys_out[i] = worldid * grid.ncell + (c[0] * grid.ny + c[1]) * grid.nz + c[2]
-  values_out[i] = i
-
-
-@wp.kernel
-def cell_ranges(
-  count: int,
-  keys_in: wp.array(dtype=int),
-  start_out: wp.array(dtype=int),
-  end_out: wp.array(dtype=int),
-):
-  i = wp.tid()
-  key = keys_in[i]
-  if i == 0 or keys_in[i - 1] != key:
-    start_out[key] = i
-  if i == count - 1 or keys_in[i + 1] != key:
-    end_out[key] = i + 1
 
 
 @wp.kernel
@@ -606,12 +556,7 @@ def build_model(blocks_cfg, mjm, mjd, colliders, nworld: int, domain, device, so
   lo, hi = np.asarray(domain[:3]), np.asarray(domain[3:])
   p.lo, p.hi = wp.vec3(*lo), wp.vec3(*hi)
 
-  g = Grid()
-  dims = np.maximum(np.ceil((hi - lo) / h).astype(int), 1)
-  g.origin = wp.vec3(*lo)
-  g.inv_cell = 1.0 / h
-  g.nx, g.ny, g.nz = (int(v) for v in dims)
-  g.ncell = int(np.prod(dims))
+  g = make_grid(lo, hi, h)
   if g.ncell * nworld >= 2**31 - 1:
     raise ConfigError(
       source, first_name, "domain", f"the fluid domain needs {g.ncell} grid cells per world; give a smaller 'domain' box"

@@ -28,6 +28,7 @@ import numpy as np
 import warp as wp
 
 from .geometry import ColliderPoses, Colliders, add_body_impulse
+from .grid import Grid, cell_coords, cell_index, cell_keys, cell_ranges
 from .sph import cubic_dw, cubic_w
 
 
@@ -84,10 +85,7 @@ def node_pressure(
   # Model:
   nodes: ControlNodes,
   pores: PoreModel,
-  grid_origin: wp.vec3,
-  inv_cell: float,
-  dims: wp.vec3i,
-  ncell: int,
+  grid: Grid,
   mass: float,
   rho0: float,
   h: float,
@@ -101,13 +99,12 @@ def node_pressure(
   worldid, k = wp.tid()
   n = worldid * nodes.nnode + k
   xn = nodes.x[n]
-  c = _cell(grid_origin, inv_cell, dims, xn)
-  base = worldid * ncell
+  c = cell_coords(grid, xn)
   rho_f = float(0.0)
-  for ix in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, dims[0])):
-    for iy in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, dims[1])):
-      for iz in range(wp.max(c[2] - 1, 0), wp.min(c[2] + 2, dims[2])):
-        cell = base + (ix * dims[1] + iy) * dims[2] + iz
+  for ix in range(wp.max(c[0] - 1, 0), wp.min(c[0] + 2, grid.nx)):
+    for iy in range(wp.max(c[1] - 1, 0), wp.min(c[1] + 2, grid.ny)):
+      for iz in range(wp.max(c[2] - 1, 0), wp.min(c[2] + 2, grid.nz)):
+        cell = cell_index(grid, worldid, ix, iy, iz)
         for j in range(cell_start_in[cell], cell_end_in[cell]):
           d = wp.length(x_in[j] - xn)
           if d < h:
@@ -125,10 +122,7 @@ def node_lump(
   node_mass: wp.array(dtype=float),
   pin_collider: wp.array(dtype=int),
   colliders: Colliders,
-  grid_origin: wp.vec3,
-  inv_cell: float,
-  dims: wp.vec3i,
-  ncell: int,
+  grid: Grid,
   mass: float,
   h: float,
   gravity: wp.vec3,
@@ -159,18 +153,17 @@ def node_lump(
   n = worldid * nodes.nnode + k
   xn = nodes.x[n]
   vol = nodes.volume[k]
-  c = _cell(grid_origin, inv_cell, dims, xn)
-  base = worldid * ncell
+  c = cell_coords(grid, xn)
   hs = nodes.h_suction
   pn = nodes.pressure[n]
   lump_m = float(0.0)
   lump_p = wp.vec3(0.0)
   f = wp.vec3(0.0)  # the force the fluid puts on the node: minus fluid.fluid_forces' node terms
   r_ = nodes.reach
-  for ix in range(wp.max(c[0] - r_, 0), wp.min(c[0] + r_ + 1, dims[0])):
-    for iy in range(wp.max(c[1] - r_, 0), wp.min(c[1] + r_ + 1, dims[1])):
-      for iz in range(wp.max(c[2] - r_, 0), wp.min(c[2] + r_ + 1, dims[2])):
-        cell = base + (ix * dims[1] + iy) * dims[2] + iz
+  for ix in range(wp.max(c[0] - r_, 0), wp.min(c[0] + r_ + 1, grid.nx)):
+    for iy in range(wp.max(c[1] - r_, 0), wp.min(c[1] + r_ + 1, grid.ny)):
+      for iz in range(wp.max(c[2] - r_, 0), wp.min(c[2] + r_ + 1, grid.nz)):
+        cell = cell_index(grid, worldid, ix, iy, iz)
         for j in range(cell_start_in[cell], cell_end_in[cell]):
           r = x_in[j] - xn
           d = wp.length(r)
@@ -239,16 +232,6 @@ def node_give_back(
     add_body_impulse(colliders, poses, worldid, cid, nodes.x[n], (lump_v_in[n] - vs) * md, body_impulse)
 
 
-@wp.func
-def _cell(origin: wp.vec3, inv_cell: float, dims: wp.vec3i, x: wp.vec3):
-  u = (x - origin) * inv_cell
-  return wp.vec3i(
-    wp.clamp(int(wp.floor(u[0])), 0, dims[0] - 1),
-    wp.clamp(int(wp.floor(u[1])), 0, dims[1] - 1),
-    wp.clamp(int(wp.floor(u[2])), 0, dims[2] - 1),
-  )
-
-
 @wp.kernel
 def _inside_count(
   meshes: wp.array(dtype=wp.uint64),  # (nworld * nsponge,)
@@ -312,7 +295,6 @@ class PoreCoupling:
     fp, grid = fluid_model.params, fluid_model.grid
     self.mass, self.rho0, self.h = float(fp.mass), float(fp.rho0), float(fp.h)
     self.grid = grid
-    self.dims = wp.vec3i(grid.nx, grid.ny, grid.nz)
     vol = np.zeros(nn)
     suction, porosity, rate = np.zeros(nn), np.zeros(nn), np.zeros(nn)
     surface = np.zeros(nn, dtype=np.int32)
@@ -357,8 +339,6 @@ class PoreCoupling:
     self.drag_mass = wp.zeros(nw * nn, dtype=float, device=device)
 
   def sort_nodes(self):
-    from .fluid import cell_keys, cell_ranges
-
     s, cn = self.sponge, self.nodes
     total = s.nworld * s.nnode
     wp.launch(cell_keys, dim=(s.nworld, s.nnode), inputs=[self.grid, s.nnode, cn.x], outputs=[self.keys, self.values], device=self.device)
@@ -371,7 +351,7 @@ class PoreCoupling:
     s, g = self.sponge, self.grid
     wp.launch(
       node_pressure, dim=(s.nworld, s.nnode),
-      inputs=[self.nodes, self.pores, g.origin, g.inv_cell, self.dims, g.ncell, self.mass, self.rho0, self.h,
+      inputs=[self.nodes, self.pores, g, self.mass, self.rho0, self.h,
               state.x_sorted, state.cell_start, state.cell_end],
       outputs=[s.saturation], device=self.device,
     )
@@ -389,7 +369,7 @@ class PoreCoupling:
     wp.launch(
       node_lump, dim=(s.nworld, s.nnode),
       inputs=[self.nodes, self.pores, s.nodes.mass, s.nodes.pin_collider, s.colliders.colliders,
-              g.origin, g.inv_cell, self.dims, g.ncell, self.mass, self.h, s.gravity, dt, self.rho0,
+              g, self.mass, self.h, s.gravity, dt, self.rho0,
               poses, state.x_sorted, state.v_star, state.rho, state.p, state.chi, state.pbar, state.ksum,
               state.cell_start, state.cell_end],
       outputs=[s.v, s.inv_mass, self.lump_v, self.drag_mass, body_impulse], device=self.device,

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from .fluid import Grid, cell_coords
+from .grid import Grid, cell_coords
 from .shading import FAR, Lights, Look, View, project, sample_image, sky, world_ray
 from .sph import cubic_dw, cubic_w
 

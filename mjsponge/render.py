@@ -30,8 +30,8 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
-from . import fluid as fluid_mod
 from . import raymarch, shading
+from .grid import cell_ranges
 
 MAX_SIZE = 8192  # pixels per side
 DEFAULT_FOVY = 45.0  # degrees, MuJoCo's default
@@ -461,7 +461,7 @@ class Renderer:
     p.cell_start.zero_()
     p.cell_end.zero_()
     p.near.zero_()
-    wp.launch(fluid_mod.cell_ranges, dim=N, inputs=[N, self._keys], outputs=[p.cell_start, p.cell_end])
+    wp.launch(cell_ranges, dim=N, inputs=[N, self._keys], outputs=[p.cell_start, p.cell_end])
     wp.launch(raymarch.gather_mark, dim=N, inputs=[m.grid, m.n, self._hidden_key, self._keys, self._values, x],
               outputs=[p.x, p.near])
 

@@ -83,15 +83,18 @@ class SpongeView:
     self._absorbed = absorbed  # porous.AbsorbedMass shared by the scene's sponges, or None
     self._index = solver.blocks.index(block)
 
+  def _host(self, arr: wp.array, *shape) -> np.ndarray:
+    # a copy: on the CPU device wp.array.numpy() aliases the live simulation state
+    s = self._solver
+    return arr.numpy().reshape(s.nworld, s.nnode, *shape)[:, self.block.start : self.block.stop].copy()
+
   def positions(self) -> np.ndarray:
     """Node positions, m, (nworld, nnode, 3)."""
-    s = self._solver
-    return s.x.numpy().reshape(s.nworld, s.nnode, 3)[:, self.block.start : self.block.stop]
+    return self._host(self._solver.x, 3)
 
   def velocities(self) -> np.ndarray:
     """Node velocities, m/s, (nworld, nnode, 3)."""
-    s = self._solver
-    return s.v.numpy().reshape(s.nworld, s.nnode, 3)[:, self.block.start : self.block.stop]
+    return self._host(self._solver.v, 3)
 
   def rest_positions(self) -> np.ndarray:
     """Node positions at load (world frame), m, (nworld, nnode, 3)."""
@@ -122,8 +125,7 @@ class SpongeView:
 
     The fluid density around the node over porosity x rest density (0 in a scene without fluid).
     """
-    s = self._solver
-    return s.saturation.numpy().reshape(s.nworld, s.nnode)[:, self.block.start : self.block.stop]
+    return self._host(self._solver.saturation)
 
   def absorbed_mass(self) -> np.ndarray:
     """Mass of the fluid particles inside the sponge's current (deformed) tetrahedra, kg, (nworld,)."""

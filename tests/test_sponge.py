@@ -152,10 +152,14 @@ def test_patch_test_converges_to_affine(free_sponge):
   x = affine.copy()
   interior = np.setdiff1d(np.arange(len(rest)), surf)
   x[interior] += rng.normal(scale=0.002, size=(len(interior), 3))
-  inv = sim.sponge.nodes.inv_mass.numpy()
+  # the boundary is held on the affine field: zero inverse mass in the node model (prediction)
+  # and in the per-world copy the constraint solve uses
+  solver = sim.sponge
+  inv, inv_world = solver.nodes.inv_mass.numpy(), solver.inv_mass.numpy()
   held = inv.copy()
-  held[surf] = 0.0  # the boundary is held on the affine field
-  sim.sponge.nodes.inv_mass.assign(held)
+  held[surf] = 0.0
+  solver.nodes.inv_mass.assign(held)
+  solver.inv_mass.assign(np.tile(held, sim.nworld))
   try:
     sim.sponge.x.assign(x.astype(np.float32))
     sim.sponge.v.zero_()
@@ -165,9 +169,21 @@ def test_patch_test_converges_to_affine(free_sponge):
       sim.sponge.v.zero_()
     x = view.positions()[0]
   finally:
-    sim.sponge.nodes.inv_mass.assign(inv)
+    solver.nodes.inv_mass.assign(inv)
+    solver.inv_mass.assign(inv_world)
   err = np.abs(x[interior] - affine[interior]).max()
   assert err < 0.02 * err0, f"interior error {err:.2e} m (started at {err0:.2e} m)"
+
+
+def test_accessors_return_copies(free_sponge):
+  # on the CPU device wp.array.numpy() aliases device memory: a user editing the result (or keeping
+  # it as "the state at t0") must not touch the simulation
+  view = free_sponge.sponges["sponge"]
+  for get in (view.positions, view.velocities, view.saturation):
+    a = get()
+    before = a.copy()
+    a += 1.0
+    np.testing.assert_array_equal(get(), before, err_msg=get.__name__)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Every GPU measurement in one go (device tool or any CUDA machine): the sponge, render and fluid
+# benchmarks, then the CUDA-graph tests. Results go to $OUT (default ./gpu_results), one JSON per
+# benchmark and one log; a case that hangs is cut off by `timeout` so the others still run.
+#   OUT=/tmp/res bash benchmarks/gpu.sh [sponge|render|fluid|tests ...]
+set -u
+out=${OUT:-gpu_results}
+mkdir -p "$out"
+parts=${*:-sponge render fluid tests}
+log="$out/gpu.log"
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee -a "$log"
+for part in $parts; do
+  case $part in
+    sponge) timeout 150 python benchmarks/sponge.py --out "$out/sponge.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
+    render) timeout 150 python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
+    fluid)
+      for c in 8000x1 64000x1 256000x1 4000x64 1000000x1; do
+        timeout 120 python benchmarks/fluid.py --cases "$c" --out "$out/fluid_$c.json" 2>&1 | grep -v "^Module" | tee -a "$log"
+      done ;;
+    tests) timeout 300 python -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tail -30 | tee -a "$log" ;;
+  esac
+done
