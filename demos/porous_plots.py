@@ -3,8 +3,9 @@
   python demos/porous_plots.py --out porous.png [--device cpu]
 
 Left: absorbed mass against time for three porosities (dry sponges standing in pools).
-Right: water expelled against plate travel for two permeabilities (saturated sponges squeezed
-between the floor and a plate moving down at 4 cm/s to 40% of their thickness).
+Middle and right: water expelled against plate travel and against time for two permeabilities
+(saturated sponges squeezed between the floor and a plate moving down at 12 cm/s to 40% of their
+thickness, then held there).
 """
 
 import argparse
@@ -57,31 +58,35 @@ def absorption(porosities, device, seconds=2.0):
   return np.array(t), np.array(m)
 
 
-def squeeze(permeabilities, device, travel=0.024, speed=0.04, hold=0.6):
+def squeeze(permeabilities, device, travel=0.024, speed=0.12, hold=0.6):
   body = ""
   for i, k in enumerate(permeabilities):
     cx = 0.15 * i
     body += f'<body name="plate{i}" mocap="true" pos="{cx} 0 0.0451"><geom type="box" size="0.05 0.05 0.005"/></body>'
     body += _sponge(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=1000, permeability=k, saturation=1, young=1e4,
-                   iterations=4)
+                   poisson=0.05, iterations=4)
   body += _water("water", "-0.15 0 0.005", "0.01 0.01 0.005", "-0.5 -0.5 -0.01 0.6 0.5 0.6").replace(
     "</plugin>", '<config key="sound_speed" value="10"/></plugin>')
   sim = mjsponge.load(HEAD + body + "</worldbody></mujoco>", device=device)
   mocap0 = sim.data.mocap_pos.numpy().copy()
   m0 = np.array([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(len(permeabilities))])
-  s, out = [], []
+  t, s, out = [], [], []
   end = travel / speed + hold
   with tqdm(total=round(end / sim.timestep), desc="squeeze", unit="step") as bar:
+    k = 0
     while sim.time < end - 1e-9:
       d = min(speed * sim.time, travel)
       mp = mocap0.copy()
       mp[..., 2] -= d
-      sim.data.mocap_pos.assign(mp)
-      sim.step(5)
-      bar.update(5)
-      s.append(d)
-      out.append(m0 - np.array([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(len(permeabilities))]))
-  return np.array(s), np.array(out)
+      sim.data.mocap_pos.assign(mp)  # every step: a mocap plate that jumps hits the sponge
+      sim.step(1)
+      bar.update(1)
+      k += 1
+      if k % 5 == 0:
+        t.append(sim.time)
+        s.append(d)
+        out.append(m0 - np.array([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(len(permeabilities))]))
+  return np.array(t), np.array(s), np.array(out)
 
 
 def main():
@@ -97,16 +102,21 @@ def main():
 
   porosities, perms = (0.7, 0.8, 0.9), (1e-9, 1e-10)
   t, m = absorption(porosities, args.device)
-  s, e = squeeze(perms, args.device)
-  fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+  ts, s, e = squeeze(perms, args.device)
+  fig, ax = plt.subplots(1, 3, figsize=(15, 4))
   for i, phi in enumerate(porosities):
     ax[0].plot(t, m[:, i] * 1e3, label=f"porosity {phi}")
   ax[0].set(xlabel="time (s)", ylabel="absorbed mass (g)", title="Dry sponge in a pool (suction 600 Pa)")
   ax[0].legend()
+  moving = s < s.max()
   for i, k in enumerate(perms):
-    ax[1].plot(s * 1e3, e[:, i] * 1e3, label=f"permeability {k:g} m$^2$")
+    ax[1].plot(s[moving] * 1e3, e[moving, i] * 1e3, "o-", ms=3, label=f"permeability {k:g} m$^2$")
+    ax[2].plot(ts, e[:, i] * 1e3, label=f"permeability {k:g} m$^2$")
   ax[1].set(xlabel="plate travel (mm)", ylabel="water expelled (g)", title="Squeezing a saturated sponge")
   ax[1].legend()
+  ax[2].axvline(ts[np.argmax(s)], color="0.6", ls="--", lw=1, label="plate stops")
+  ax[2].set(xlabel="time (s)", ylabel="water expelled (g)", title="... and holding it at 40% thickness")
+  ax[2].legend()
   fig.tight_layout()
   fig.savefig(args.out, dpi=120)
   print(f"wrote {args.out}")
