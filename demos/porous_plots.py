@@ -58,24 +58,25 @@ def absorption(porosities, device, seconds=2.0):
   return np.array(t), np.array(m)
 
 
-def squeeze(permeabilities, device, travel=0.024, speed=0.12, hold=0.6):
+def squeeze(permeabilities, device, travel=0.024, speed=0.12, hold=0.6, settle=0.1):
   body = ""
   for i, k in enumerate(permeabilities):
     cx = 0.15 * i
     body += f'<body name="plate{i}" mocap="true" pos="{cx} 0 0.0451"><geom type="box" size="0.05 0.05 0.005"/></body>'
-    body += _sponge(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=1000, permeability=k, saturation=1, young=1e4,
+    body += _sponge(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=3000, permeability=k, saturation=1, young=1e4,
                    poisson=0.05, iterations=4)
   body += _water("water", "-0.15 0 0.005", "0.01 0.01 0.005", "-0.5 -0.5 -0.01 0.6 0.5 0.6").replace(
     "</plugin>", '<config key="sound_speed" value="10"/></plugin>')
   sim = mjsponge.load(HEAD + body + "</worldbody></mujoco>", device=device)
   mocap0 = sim.data.mocap_pos.numpy().copy()
+  sim.step(round(settle / sim.timestep))  # the filled pores settle before the plates move
   m0 = np.array([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(len(permeabilities))])
   t, s, out = [], [], []
-  end = travel / speed + hold
+  t0, end = sim.time, travel / speed + hold
   with tqdm(total=round(end / sim.timestep), desc="squeeze", unit="step") as bar:
     k = 0
-    while sim.time < end - 1e-9:
-      d = min(speed * sim.time, travel)
+    while sim.time - t0 < end - 1e-9:
+      d = min(speed * (sim.time - t0), travel)
       mp = mocap0.copy()
       mp[..., 2] -= d
       sim.data.mocap_pos.assign(mp)  # every step: a mocap plate that jumps hits the sponge
@@ -83,7 +84,7 @@ def squeeze(permeabilities, device, travel=0.024, speed=0.12, hold=0.6):
       bar.update(1)
       k += 1
       if k % 5 == 0:
-        t.append(sim.time)
+        t.append(sim.time - t0)
         s.append(d)
         out.append(m0 - np.array([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(len(permeabilities))]))
   return np.array(t), np.array(s), np.array(out)

@@ -157,9 +157,10 @@ def _squeeze_xml():
   for i, k in enumerate((1e-9, 1e-10)):
     cx = i * 0.15
     bodies.append(f'<body name="plate{i}" mocap="true" pos="{cx} 0 0.0451"><geom type="box" size="0.05 0.05 0.005"/></body>')
-    bodies.append(sponge_body(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=1000, permeability=k, saturation=1,
+    bodies.append(sponge_body(f"s{i}", f"{cx} 0 0.0201", "0.03 0.03 0.02", suction=3000, permeability=k, saturation=1,
                               young=1e4, poisson=0.05, iterations=4))
-  # open-cell foam barely bulges when squeezed (Poisson ratio near 0), so its pores really shrink;
+  # suction 3000 Pa holds a 4 cm sponge nearly full against gravity (p_c / (rho g) = 0.3 m), so
+  # squeezing expels water instead of moving it into a drained top; open-cell foam barely bulges when squeezed (Poisson ratio near 0), so its pores really shrink;
   # stiffer water than the default (10 sqrt(2 g H) of a 1 cm puddle): squeezing must not just compress it
   return wet(bodies="".join(bodies), water_pos="-0.15 0 0.005", name="squeeze", domain="-0.5 -0.5 -0.01 0.6 0.5 0.6",
              fluid_extra='<config key="sound_speed" value="10"/>')
@@ -172,19 +173,22 @@ def squeeze():
   travel_total, speed = 0.024, 0.12  # to 40% of the 4 cm thickness in 0.2 s
   mocap0 = sim.data.mocap_pos.numpy().copy()
   rec = {"t": [], "travel": [], "m": []}
+  # the filled pores settle first (a few particles at the faces find their place outside)
+  sim.step(round(0.1 / sim.timestep))
   m0 = [sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(2)]
+  t0 = sim.time
   k = 0
-  while sim.time < travel_total / speed + 0.6 - 1e-9:
+  while sim.time - t0 < travel_total / speed + 0.6 - 1e-9:
     # the plates move every step: a mocap body jumps, and a jump of a millimetre into a saturated
     # sponge is an impact, not a squeeze
-    travel = min(speed * sim.time, travel_total)
+    travel = min(speed * (sim.time - t0), travel_total)
     mp = mocap0.copy()
     mp[..., 2] -= travel
     sim.data.mocap_pos.assign(mp)
     sim.step(1)
     k += 1
     if k % 5 == 0:
-      rec["t"].append(sim.time)
+      rec["t"].append(sim.time - t0)
       rec["travel"].append(travel)
       rec["m"].append([sim.sponges[f"s{i}"].absorbed_mass()[0] for i in range(2)])
   return dict(sim=sim, n0=n0, m0=np.array(m0), **{k: np.array(v) for k, v in rec.items()})
