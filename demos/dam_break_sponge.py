@@ -8,4 +8,4 @@ import sys
 from common import free_camera, run
 
 if __name__ == "__main__":
-  sys.exit(run(__doc__, "dam_break_sponge.xml", 1.5, free_camera((0.3, 0.0, 0.05), 0.75, 90.0, -30.0)))
+  sys.exit(run(__doc__, "dam_break_sponge.xml", 1.5, free_camera((0.3, 0.0, 0.12), 0.95, 90.0, -25.0)))
