@@ -602,13 +602,11 @@ class FluidSolver:
     self.pores = None  # porous.PoreCoupling, set by the simulation when the scene has sponges
     self._no_nodes = _empty_nodes(device)
 
-  def substep(self, poses_now: ColliderPoses, poses_next: ColliderPoses, dt: float, health: Health, body_impulse, sponge_substep=None):
-    """One substep; `sponge_substep()` runs between the force phase and the integration, where the
-    implicit drag couples the two."""
+  def _bin(self):
+    """Sorts the particles (and the sponges' control nodes) into the cell grid; returns the nodes."""
     m, s = self.model, self.state
     N = m.n * m.nworld
-    dim = (m.nworld, m.n)
-    wp.launch(cell_keys, dim=dim, inputs=[m.grid, m.n, s.x], outputs=[s.keys, s.values], device=self.device)
+    wp.launch(cell_keys, dim=(m.nworld, m.n), inputs=[m.grid, m.n, s.x], outputs=[s.keys, s.values], device=self.device)
     wp.utils.radix_sort_pairs(s.keys, s.values, N)
     s.cell_start.zero_()
     s.cell_end.zero_()
@@ -620,12 +618,26 @@ class FluidSolver:
       outputs=[s.x_sorted, s.v_sorted, s.pid_sorted],
       device=self.device,
     )
+    if self.pores is None:
+      return self._no_nodes
+    self.pores.begin()
+    self.pores.sort_nodes()
+    return self.pores.nodes
+
+  def prime_saturation(self):
+    """The sponges' saturation for the state as it stands (after load or reset), so that it does
+    not read 0 until the first step. Only the sorted copies and the node arrays are written."""
+    if self.pores is not None:
+      self._bin()
+      self.pores.pressure_pass(self.state)
+
+  def substep(self, poses_now: ColliderPoses, poses_next: ColliderPoses, dt: float, health: Health, body_impulse, sponge_substep=None):
+    """One substep; `sponge_substep()` runs between the force phase and the integration, where the
+    implicit drag couples the two."""
+    m, s = self.model, self.state
+    dim = (m.nworld, m.n)
+    nodes = self._bin()
     pores = self.pores
-    nodes = self._no_nodes
-    if pores is not None:
-      pores.begin()
-      pores.sort_nodes()
-      nodes = pores.nodes
     cs = self.colliders
     wp.launch(
       density_pressure,

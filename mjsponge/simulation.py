@@ -246,6 +246,7 @@ class Simulation:
         self.fluid.pores = porous.PoreCoupling(self.sponge, self.fluid.model, self.device)
         self.fluid.pores.set_substep(self.substep_dt)
         absorbed = porous.AbsorbedMass(self.sponge, self.fluid, self.device)
+        self.fluid.prime_saturation()
       else:
         self.nsubstep = max(1, math.ceil(self.timestep / self.sponge.dt_max - 1e-9))
         self.substep_dt = self.timestep / self.nsubstep
@@ -415,6 +416,8 @@ class Simulation:
       self.fluid.reset(wmask)
     if self.sponge is not None:
       self.sponge.reset(wmask)
+      if self.fluid is not None:
+        self.fluid.prime_saturation()
     wp.launch(_reset_health, dim=self.nworld, inputs=[wmask, self.health], device=self.device)
 
   def body_wrench(self) -> np.ndarray:

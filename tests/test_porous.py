@@ -91,6 +91,22 @@ def test_sponge_standing_in_water_stays_put(pools):
 # -- capillary rise ----------------------------------------------------------------------------
 
 
+def test_saturation_is_known_at_load_and_after_reset():
+  xml = wet(bodies=sponge_body("wet", "0 0 0.0301", "0.02 0.02 0.02", saturation=1, suction=1000)
+                   + sponge_body("dry", "0.1 0 0.0301", "0.02 0.02 0.02"), name="sat_at_load")
+  sim = mjsponge.load(xml, device="cpu")
+  wet0, dry0 = sim.sponges["wet"].saturation(), sim.sponges["dry"].saturation()
+  # what the first substep computes, up to the motion of one substep (the kernel is cut at the faces,
+  # so surface nodes read low)
+  assert wet0.mean() > 0.3, f"a sponge started full reads saturation {wet0.mean():.2f} before the first step"
+  assert dry0.max() == 0.0
+  sim.step(1)
+  np.testing.assert_allclose(sim.sponges["wet"].saturation().mean(), wet0.mean(), atol=0.03)
+  sim.step(20)
+  sim.reset()
+  np.testing.assert_allclose(sim.sponges["wet"].saturation(), wet0, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_capillary_rise_reaches_pc_over_rho_g():
   sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_in_water.xml"), device="cpu")
