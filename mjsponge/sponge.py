@@ -245,15 +245,25 @@ def contacts(
     s = collider_sdf(colliders, poses, worldid, cid, xi, margin)
     if s[0] < 0.0:
       n = wp.vec3(s[1], s[2], s[3])
-      corr = n * (-s[0])
-      # friction: the node's motion over the substep relative to the geom surface
+      depth = -s[0]
       vg = collider_point_velocity(poses, worldid, cid, xi)
+      # a node that crossed past the middle of a thin geom within one substep (pushed by the
+      # lattice under strong compression) is closest to the far face; it leaves by the face it
+      # came in through, judged from where it started the substep, carried along with the geom
+      xp = x_prev[i] + vg * dt
+      sp_ = collider_sdf(colliders, poses, worldid, cid, xp, margin)
+      n_in = wp.vec3(sp_[1], sp_[2], sp_[3])
+      if sp_[0] >= 0.0 and wp.dot(n, n_in) < 0.0:
+        n = n_in
+        depth = wp.max(-(wp.dot(xi - xp, n_in) + sp_[0]), 0.0)
+      corr = n * depth
+      # friction: the node's motion over the substep relative to the geom surface
       rel = (xi + corr - x_prev[i]) - vg * dt
       rel_t = rel - n * wp.dot(rel, n)
       lt = wp.length(rel_t)
       mu = wp.max(nodes.friction[k], colliders.friction[cid])
       if lt > 0.0:
-        cap = mu * (-s[0])
+        cap = mu * depth
         if lt <= cap:
           corr -= rel_t
         else:
