@@ -243,19 +243,25 @@ def contacts(
       continue
     xi = x[i]
     s = collider_sdf(colliders, poses, worldid, cid, xi, margin)
-    if s[0] < 0.0:
-      n = wp.vec3(s[1], s[2], s[3])
-      depth = -s[0]
-      vg = collider_point_velocity(poses, worldid, cid, xi)
-      # a node that crossed past the middle of a thin geom within one substep (pushed by the
-      # lattice under strong compression) is closest to the far face; it leaves by the face it
-      # came in through, judged from where it started the substep, carried along with the geom
-      xp = x_prev[i] + vg * dt
+    n = wp.vec3(s[1], s[2], s[3])
+    depth = -s[0]
+    vg = collider_point_velocity(poses, worldid, cid, xi)
+    # Where the node started the substep, carried along with the geom: a node the lattice or the
+    # water throws across a thin geom within one substep is inside it near the far face, or past
+    # it altogether; it must leave by the face it came in through.
+    xp = x_prev[i] + vg * dt
+    travel = wp.length(xi - xp)
+    if travel > wp.abs(s[0]):
       sp_ = collider_sdf(colliders, poses, worldid, cid, xp, margin)
       n_in = wp.vec3(sp_[1], sp_[2], sp_[3])
-      if sp_[0] >= 0.0 and wp.dot(n, n_in) < 0.0:
+      crossed = wp.dot(n, n_in) < 0.0 and -sp_[0] < depth
+      if s[0] >= 0.0:
+        sm = collider_sdf(colliders, poses, worldid, cid, 0.5 * (xi + xp), margin)
+        crossed = sm[0] < 0.0 and sp_[0] > sm[0]
+      if crossed:
         n = n_in
-        depth = wp.max(-(wp.dot(xi - xp, n_in) + sp_[0]), 0.0)
+        depth = -(wp.dot(xi - xp, n_in) + sp_[0])
+    if depth > 0.0:
       corr = n * depth
       # friction: the node's motion over the substep relative to the geom surface
       rel = (xi + corr - x_prev[i]) - vg * dt

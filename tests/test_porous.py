@@ -324,6 +324,25 @@ def test_wet_weight_on_the_holder_and_squeezing_lightens_it():
 
 
 @pytest.mark.slow
+def test_plate_keeps_the_wet_sponge_below_it():
+  # squish_planes_wet.xml (the README's demo): edge nodes under the 1 cm plate were thrown across
+  # it within a substep at ~30% compression and ended on top of it
+  sim = mjsponge.load(os.path.join(ROOT, "models", "squish_planes_wet.xml"), device="cpu")
+  sp = sim.sponges["sponge"]
+  mocap0 = sim.data.mocap_pos.numpy().copy()
+  worst = -1.0
+  while sim.time < 0.45 - 1e-9:
+    mp = mocap0.copy()
+    mp[..., 2] -= min(0.04 * sim.time, 0.024)
+    sim.data.mocap_pos.assign(mp)
+    sim.step(1)
+    if round(sim.time / sim.timestep) % 10 == 0:
+      plate_bottom = mp[0, 0, 2] - 0.005
+      worst = max(worst, sp.positions()[0][:, 2].max() - plate_bottom)
+  assert worst < 0.1 * 0.01, f"a node got {worst * 1e3:.1f} mm above the plate's lower face"
+
+
+@pytest.mark.slow
 def test_dam_break_carries_the_sponge_downstream():
   sim = mjsponge.load(os.path.join(ROOT, "models", "dam_break_sponge.xml"), device="cpu")
   n0 = _count(sim)
