@@ -278,8 +278,10 @@ def _hang_xml():
   act = '<actuator><position name="lift" joint="lift" kp="2000" kv="20"/></actuator>'
   # the plates reach up to the holder: keep MuJoCo from letting them carry it
   act += '<contact><exclude body1="holder" body2="squeeze0"/><exclude body1="holder" body2="squeeze1"/></contact>'
-  # a basin catches what is squeezed out (dropped 0.26 m on an open floor it splashes out of the domain)
-  return wet(geoms=pool_walls(0, 0, 0.1, 0.1, "basin"), bodies=holder + plates + sp, actuators=act, name="wet_hang")
+  # a basin catches what is squeezed out: dropped 0.26 m it lands at ~2.3 m/s and splashes (over
+  # 0.1 m walls, and on an open floor out of the domain), so the walls are tall and the domain wide
+  return wet(geoms=pool_walls(0, 0, 0.12, 0.2, "basin"), bodies=holder + plates + sp, actuators=act, name="wet_hang",
+             domain="-0.5 -0.5 -0.01 0.5 0.5 0.5")
 
 
 @pytest.mark.slow
