@@ -37,7 +37,6 @@ class TetModel:
 class NodeModel:
   """Per node (nnode,), shared by all worlds."""
 
-  inv_mass: wp.array(dtype=float)  # 0 for pinned nodes
   mass: wp.array(dtype=float)
   sponge: wp.array(dtype=int)  # which sponge the node belongs to
   pin_collider: wp.array(dtype=int)  # collider index the node is pinned to, or -1
@@ -478,7 +477,6 @@ class SpongeSolver:
     pc = np.concatenate(pin_c)
     nmod = NodeModel()
     inv = np.where(pc >= 0, 0.0, 1.0 / mass)
-    nmod.inv_mass = wp.array(inv.astype(np.float32), dtype=float, device=device)
     nmod.mass = wp.array(mass.astype(np.float32), dtype=float, device=device)
     nmod.sponge = wp.array(np.concatenate(nodes_sponge).astype(np.int32), dtype=int, device=device)
     nmod.pin_collider = wp.array(pc, dtype=int, device=device)
@@ -495,7 +493,8 @@ class SpongeSolver:
     self.v = wp.zeros(nworld * self.nnode, dtype=wp.vec3, device=device)
     self.x_prev = wp.zeros_like(self.x)
     self.saturation = wp.zeros(nworld * self.nnode, dtype=float, device=device)  # per node, [0, 1]
-    # per world and node: the coupling adds the water each node drags along for the substep
+    # per world and node (0 for pinned nodes): the coupling adds the water each node drags along
+    # for the substep
     self.inv_mass = wp.array(np.tile(inv.astype(np.float32), nworld), dtype=float, device=device)
     self.lam = wp.zeros((nworld, self.ntet * NCON), dtype=float, device=device)  # XPBD multipliers, per substep
     self.momentum = wp.zeros((nworld, len(self.blocks)), dtype=wp.vec4, device=device)

@@ -152,14 +152,12 @@ def test_patch_test_converges_to_affine(free_sponge):
   x = affine.copy()
   interior = np.setdiff1d(np.arange(len(rest)), surf)
   x[interior] += rng.normal(scale=0.002, size=(len(interior), 3))
-  # the boundary is held on the affine field: zero inverse mass in the node model (prediction)
-  # and in the per-world copy the constraint solve uses
+  # the boundary is held on the affine field: zero inverse mass in the solve
   solver = sim.sponge
-  inv, inv_world = solver.nodes.inv_mass.numpy(), solver.inv_mass.numpy()
-  held = inv.copy()
-  held[surf] = 0.0
-  solver.nodes.inv_mass.assign(held)
-  solver.inv_mass.assign(np.tile(held, sim.nworld))
+  inv = solver.inv_mass.numpy().copy()  # a copy: on the CPU .numpy() aliases the array
+  held = inv.reshape(sim.nworld, -1).copy()
+  held[:, surf] = 0.0
+  solver.inv_mass.assign(held.ravel())
   try:
     sim.sponge.x.assign(x.astype(np.float32))
     sim.sponge.v.zero_()
@@ -169,8 +167,7 @@ def test_patch_test_converges_to_affine(free_sponge):
       sim.sponge.v.zero_()
     x = view.positions()[0]
   finally:
-    solver.nodes.inv_mass.assign(inv)
-    solver.inv_mass.assign(inv_world)
+    solver.inv_mass.assign(inv)
   err = np.abs(x[interior] - affine[interior]).max()
   assert err < 0.02 * err0, f"interior error {err:.2e} m (started at {err0:.2e} m)"
 
