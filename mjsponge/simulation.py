@@ -268,37 +268,35 @@ class Simulation:
     return out
 
   def _build_fluid(self, mjm, mjd, fluid_cfg, nworld):
-    boxes = []
+    # water blocks (the wet sponges' pore water is placed by _pore_water) and sponges, world boxes
+    water = []
     for name, bid, cfg, xpos, xmat in fluid_cfg:
-      if cfg.get("points") is not None:
-        continue
-      corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * cfg["size"]
-      w = corners @ xmat.T + xpos
-      boxes.append((w.min(0), w.max(0)))
-    if self.sponge is not None:
-      # sponges soak up water and carry it: the domain must hold them too
-      for b in self.sponge.blocks:
-        r = self.sponge.rest_world[b.start : b.stop]
-        boxes.append((r.min(0), r.max(0)))
+      if cfg.get("points") is None:
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * cfg["size"]
+        w = corners @ xmat.T + xpos
+        water.append((name, w.min(0), w.max(0)))
+    sponges, keep_out = [], []
+    for b in self.sponge.blocks if self.sponge is not None else ():
+      r = self.sponge.rest_world[b.start : b.stop]
+      sponges.append((b.name, r.min(0), r.max(0)))
+      keep_out.append((r, b.lattice.surface))
     first = fluid_cfg[0][2]
     h = first["smoothing"] * first["spacing"]
     domains = [c[2]["domain"] for c in fluid_cfg if c[2]["domain"]]
     if domains:
       domain = np.concatenate([np.min([d[:3] for d in domains], 0), np.max([d[3:] for d in domains], 0)])
-      for (name, *_), (blo, bhi) in zip([c for c in fluid_cfg if c[2].get("points") is None], boxes):
-        if np.any(blo < domain[:3]) or np.any(bhi > domain[3:]):
+      outside = lambda lo, hi: np.any(lo < domain[:3]) or np.any(hi > domain[3:])
+      for name, lo, hi in water:
+        if outside(lo, hi):
           raise ConfigError(self.source, name, "domain", "the initial water block lies outside the domain box")
-      for b in self.sponge.blocks if self.sponge is not None else ():
-        r = self.sponge.rest_world[b.start : b.stop]
-        if np.any(r.min(0) < domain[:3]) or np.any(r.max(0) > domain[3:]):
+      for name, lo, hi in sponges:
+        if outside(lo, hi):
           raise ConfigError(
-            self.source, fluid_cfg[0][0], "domain", f"sponge '{b.name}' lies outside the domain box; water it holds could not follow it"
+            self.source, fluid_cfg[0][0], "domain", f"sponge '{name}' lies outside the domain box; water it holds could not follow it"
           )
     else:
-      domain = _default_domain(mjm, mjd, boxes, h)
-    keep_out = []
-    if self.sponge is not None:
-      keep_out = [(self.sponge.rest_world[b.start : b.stop], b.lattice.surface) for b in self.sponge.blocks]
+      # sponges soak up water and carry it: the domain must hold them too
+      domain = _default_domain(mjm, mjd, [(lo, hi) for _, lo, hi in water + sponges], h)
     fm = fluid.build_model(fluid_cfg, mjm, mjd, self.colliders, nworld, domain, self.device, self.source, keep_out)
     need = fm.n * nworld * 200 + fm.grid.ncell * nworld * 8  # bytes, all fluid buffers
     if self.device.is_cuda and need > self.device.free_memory:
