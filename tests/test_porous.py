@@ -384,3 +384,26 @@ def test_wringing_releases_water():
   after = sp.absorbed_mass()[0]
   assert after < 0.8 * before, f"absorbed {before:.4f} -> {after:.4f} kg"
   assert _count(sim) == n0
+
+
+@pytest.mark.parametrize(
+  "xml, words",
+  [
+    # the sponge lies outside an explicit fluid domain: the water it would hold could not follow it
+    (wet(bodies=sponge_body("far", "0.5 0 0.03", "0.02 0.02 0.02"), name="far_sponge"), ("far", "domain")),
+    # a water block outside the domain
+    (wet(water_pos="0.5 0 0.005", name="far_water"), ("water", "domain")),
+    # a wet sponge needs a fluid block for the water's material
+    (
+      '<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension><worldbody>'
+      + sponge_body("dry_scene", "0 0 0.03", "0.02 0.02 0.02", saturation=0.5)
+      + "</worldbody></mujoco>",
+      ("dry_scene", "saturation"),
+    ),
+  ],
+)
+def test_scene_errors_name_the_body_and_key(xml, words):
+  with pytest.raises(mjsponge.ConfigError) as err:
+    mjsponge.load(xml, device="cpu")
+  for w in words:
+    assert w in str(err.value), str(err.value)
