@@ -152,15 +152,24 @@ def _error(msg) -> int:
   return 2
 
 
-def _cmd_run(args) -> int:
+def _device_error(device: Optional[str]) -> Optional[str]:
+  """Quiets Warp's per-module load lines (they would bury the output); says what is wrong with
+  the requested device, if anything."""
   import warp as wp  # pylint: disable=import-outside-toplevel
 
-  wp.config.log_level = wp.LOG_WARNING  # keep Warp's per-module load lines out of the summary
-  if args.device is not None:
+  wp.config.log_level = wp.LOG_WARNING
+  if device is not None:
     try:
-      wp.get_device(args.device)
+      wp.get_device(device)
     except (ValueError, RuntimeError) as e:
-      return _error(f"device '{args.device}': {e}")
+      return f"device '{device}': {e}"
+  return None
+
+
+def _cmd_run(args) -> int:
+  bad = _device_error(args.device)
+  if bad:
+    return _error(bad)
   print(f"loading {args.scene} (the first load compiles kernels; they are cached afterwards)", file=sys.stderr)
   with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
@@ -194,16 +203,11 @@ def _set_ctrl(sim: Simulation, ctrl: Optional[list]):
 
 
 def _cmd_render(args) -> int:
-  import warp as wp  # pylint: disable=import-outside-toplevel
-
   from . import video  # pylint: disable=import-outside-toplevel
 
-  wp.config.log_level = wp.LOG_WARNING
-  if args.device is not None:
-    try:
-      wp.get_device(args.device)
-    except (ValueError, RuntimeError) as e:
-      return _error(f"device '{args.device}': {e}")
+  bad = _device_error(args.device)
+  if bad:
+    return _error(bad)
   out = pathlib.Path(args.output or pathlib.Path(args.scene).with_suffix(".mp4").name)
   print(f"loading {args.scene} (the first load compiles kernels; they are cached afterwards)", file=sys.stderr)
   try:
