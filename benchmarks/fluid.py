@@ -109,8 +109,12 @@ def main():
       results["warp_example_sph"].append(e)
       print(f"warp sph  {e['particles']:>8d}       {e['ms_per_substep']:8.3f} ms/substep "
             f"{e['particle_substeps_per_s'] / 1e6:8.2f} M particle-substeps/s", flush=True)
-  if args.out:
-    with open(args.out, "w") as f:
+    _save(args.out, results)  # after every case: a cut-off run keeps what finished
+
+
+def _save(path, results):
+  if path:
+    with open(path, "w") as f:
       json.dump(results, f, indent=1)
 
 

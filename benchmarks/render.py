@@ -200,8 +200,12 @@ def main():
       print(f"batch       {r['nworld']} worlds at {r['width']}x{r['height']}: {r['images_per_s']:.0f} images/s render only, "
             f"{r['images_per_s_with_one_step']:.0f} images/s with a step each", flush=True)
     results[case] = r
-  if args.out:
-    with open(args.out, "w") as f:
+    _save(args.out, results)  # after every case: a cut-off run keeps what finished
+
+
+def _save(path, results):
+  if path:
+    with open(path, "w") as f:
       json.dump(results, f, indent=1)
 
 
