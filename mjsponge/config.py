@@ -87,7 +87,7 @@ SPONGE_SPEC = (
   Key("suction", "float", 800.0, "Pa", "capillary (pore) pressure", 1, _nonnegative),
   Key("saturation", "float", 0.0, "1", "initial pore saturation", 1, _closed_unit),
   Key("friction", "float", 1.0, "1", "sliding friction, combined with geom friction by max", 1, _nonnegative),
-  Key("damping", "float", 0.0, "1/s", "momentum-conserving velocity damping rate", 1, _nonnegative),
+  Key("damping", "float", 0.0, "1/s", "deformation velocities relax to the rigid motion at this rate (momenta kept)", 1, _nonnegative),
   Key("iterations", "int", 8, "", "XPBD iterations per substep", 1, _min_iter),
   Key("pin", "str", "", "", "space-separated body names the sponge is pinned to", 1),
   Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the fluid's)", 1, _nonnegative),

@@ -277,15 +277,28 @@ def contacts(
       add_body_impulse(colliders, poses, worldid, cid, xi, -corr * (m / dt), body_impulse)
 
 
+@wp.struct
+class RigidMoments:
+  """Per (nworld, nsponge) sums over a sponge's nodes, positions r taken from its first node (which
+  keeps float32 sums of large lattices far from the world origin accurate)."""
+
+  mass: wp.array2d(dtype=float)  # sum m
+  first: wp.array2d(dtype=wp.vec3)  # sum m r
+  linear: wp.array2d(dtype=wp.vec3)  # sum m v
+  angular: wp.array2d(dtype=wp.vec3)  # sum m r x v
+  second: wp.array2d(dtype=wp.mat33)  # sum m r r^T
+
+
 @wp.kernel
 def update_velocity(
   nodes: NodeModel,
   nnode: int,
+  sponge_first: wp.array(dtype=int),
   dt: float,
   x_prev: wp.array(dtype=wp.vec3),
   x: wp.array(dtype=wp.vec3),
   v: wp.array(dtype=wp.vec3),
-  momentum: wp.array2d(dtype=wp.vec4),
+  moments: RigidMoments,
   health: Health,
 ):
   worldid, k = wp.tid()
@@ -294,29 +307,49 @@ def update_velocity(
     v[i] = (x[i] - x_prev[i]) / dt
   if not (wp.isfinite(x[i]) and wp.isfinite(v[i])):
     wp.atomic_min(health.nan_step, worldid, health.step[worldid])
+  sp = nodes.sponge[k]
   m = nodes.mass[k]
+  r = x[i] - x[worldid * nnode + sponge_first[sp]]
   vi = v[i]
-  wp.atomic_add(momentum, worldid, nodes.sponge[k], wp.vec4(vi[0] * m, vi[1] * m, vi[2] * m, m))
+  wp.atomic_add(moments.mass, worldid, sp, m)
+  wp.atomic_add(moments.first, worldid, sp, m * r)
+  wp.atomic_add(moments.linear, worldid, sp, m * vi)
+  wp.atomic_add(moments.angular, worldid, sp, m * wp.cross(r, vi))
+  wp.atomic_add(moments.second, worldid, sp, m * wp.outer(r, r))
 
 
 @wp.kernel
 def damp_velocity(
   nodes: NodeModel,
   nnode: int,
+  sponge_first: wp.array(dtype=int),
   damping: wp.array(dtype=float),
   dt: float,
-  momentum: wp.array2d(dtype=wp.vec4),
+  x: wp.array(dtype=wp.vec3),
+  moments: RigidMoments,
   v: wp.array(dtype=wp.vec3),
 ):
-  """Relaxes velocities towards the sponge's centre-of-mass velocity: linear momentum is kept."""
+  """Relaxes velocities towards the sponge's rigid motion (centre-of-mass velocity plus the
+  rotation that carries its angular momentum), so linear and angular momentum are both kept and
+  only deformation is damped."""
   worldid, k = wp.tid()
-  if nodes.pin_collider[k] >= 0:
+  sp = nodes.sponge[k]
+  if nodes.pin_collider[k] >= 0 or damping[sp] == 0.0:
     return
   i = worldid * nnode + k
-  sp = nodes.sponge[k]
-  p = momentum[worldid, sp]
-  vc = wp.vec3(p[0], p[1], p[2]) / p[3]
-  v[i] = vc + (v[i] - vc) / (1.0 + damping[sp] * dt)
+  m = moments.mass[worldid, sp]
+  rc = moments.first[worldid, sp] / m
+  vc = moments.linear[worldid, sp] / m
+  # about the centre of mass: L = sum m r x v - M rc x vc, I = sum m (|r|^2 E - r r^T) - M (...)c
+  ang = moments.angular[worldid, sp] - m * wp.cross(rc, vc)
+  s2 = moments.second[worldid, sp] - m * wp.outer(rc, rc)
+  inertia = wp.trace(s2) * wp.identity(n=3, dtype=float) - s2
+  omega = wp.vec3(0.0)
+  if wp.abs(wp.determinant(inertia)) > 0.0:
+    omega = wp.inverse(inertia) @ ang
+  r = x[i] - x[worldid * nnode + sponge_first[sp]] - rc
+  vr = vc + wp.cross(omega, r)
+  v[i] = vr + (v[i] - vr) / (1.0 + damping[sp] * dt)
 
 
 @dataclasses.dataclass
@@ -497,7 +530,14 @@ class SpongeSolver:
     # for the substep
     self.inv_mass = wp.array(np.tile(inv.astype(np.float32), nworld), dtype=float, device=device)
     self.lam = wp.zeros((nworld, self.ntet * NCON), dtype=float, device=device)  # XPBD multipliers, per substep
-    self.momentum = wp.zeros((nworld, len(self.blocks)), dtype=wp.vec4, device=device)
+    ns = len(self.blocks)
+    self.sponge_first = wp.array(np.array([b.start for b in self.blocks], dtype=np.int32), dtype=int, device=device)
+    self.moments = RigidMoments()
+    self.moments.mass = wp.zeros((nworld, ns), dtype=float, device=device)
+    self.moments.first = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
+    self.moments.linear = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
+    self.moments.angular = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
+    self.moments.second = wp.zeros((nworld, ns), dtype=wp.mat33, device=device)
     self.margin = spacing_min
     # substep bound: a stress wave crosses one spacing per substep at most
     rho = min(b.config["density"] for b in self.blocks)
@@ -527,11 +567,16 @@ class SpongeSolver:
           inputs=[self.nodes, cs.colliders, cs.ncollider, nn, self.margin, dt, poses_next, self.inv_mass, self.x_prev, self.x, body_impulse],
           device=dev,
         )
-    self.momentum.zero_()
+    mo = self.moments
+    for a in (mo.mass, mo.first, mo.linear, mo.angular, mo.second):
+      a.zero_()
     wp.launch(
-      update_velocity, dim=(nw, nn), inputs=[self.nodes, nn, dt, self.x_prev, self.x, self.v, self.momentum, health], device=dev
+      update_velocity, dim=(nw, nn), inputs=[self.nodes, nn, self.sponge_first, dt, self.x_prev, self.x, self.v, mo, health],
+      device=dev,
     )
-    wp.launch(damp_velocity, dim=(nw, nn), inputs=[self.nodes, nn, self.damping, dt, self.momentum, self.v], device=dev)
+    wp.launch(
+      damp_velocity, dim=(nw, nn), inputs=[self.nodes, nn, self.sponge_first, self.damping, dt, self.x, mo, self.v], device=dev
+    )
 
   def reset(self, mask: wp.array):
     wp.launch(_reset_nodes, dim=(self.nworld, self.nnode), inputs=[self.nnode, mask, self.x0], outputs=[self.x, self.v], device=self.device)

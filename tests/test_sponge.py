@@ -74,7 +74,7 @@ FREE = """
       <plugin plugin="mjsponge.sponge">
         <config key="size" value="0.03 0.02 0.02"/>
         <config key="spacing" value="0.01"/>
-        <config key="iterations" value="{iterations}"/>
+        <config key="iterations" value="{iterations}"/><config key="damping" value="{damping}"/>
       </plugin>
     </body>
   </worldbody>
@@ -84,7 +84,7 @@ FREE = """
 
 @pytest.fixture(scope="module")
 def free_sponge():
-  return mjsponge.load(FREE.format(iterations=8), device="cpu")
+  return mjsponge.load(FREE.format(iterations=8, damping=0), device="cpu")
 
 
 def elastic_energy(sim, x):
@@ -110,33 +110,74 @@ def node_masses(sim):
   return sim.sponge.nodes.mass.numpy()
 
 
+def stretched_spinning_start(sim):
+  """Stretched along x, squeezed along y, drifting along x and spinning about z at 2 rad/s."""
+  view = sim.sponges["sponge"]
+  rest = view.rest_positions()[0]
+  c = rest.mean(0)
+  x = c + (rest - c) * np.array([1.06, 0.97, 1.0])
+  v = np.zeros_like(x)
+  v[:, 0] = 0.05
+  v += np.cross([0.0, 0.0, 2.0], x - c)
+  sim.sponge.x.assign(x.astype(np.float32))
+  sim.sponge.v.assign(v.astype(np.float32))
+  return x, v
+
+
+def momenta(m, x, v, about_centre=False):
+  """Linear and angular momentum (about the world origin, or about the centre of mass)."""
+  c = (m[:, None] * x).sum(0) / m.sum() if about_centre else np.zeros(3)
+  return (m[:, None] * v).sum(0), (m[:, None] * np.cross(x - c, v)).sum(0)
+
+
 def test_free_sponge_energy_and_momentum(free_sponge):
   sim = free_sponge
   sim.reset()
   view = sim.sponges["sponge"]
-  rest = view.rest_positions()[0]
-  c = rest.mean(0)
-  x = c + (rest - c) * np.array([1.06, 0.97, 1.0])  # stretched along x, squeezed along y
   m = node_masses(sim)
-  v = np.zeros_like(x)
-  v[:, 0] = 0.05  # drifting
-  v += np.cross([0.0, 0.0, 2.0], x - c)  # and spinning
-  sim.sponge.x.assign(x.astype(np.float32))
-  sim.sponge.v.assign(v.astype(np.float32))
-  p0 = (m[:, None] * v).sum(0)
-  L0 = (m[:, None] * np.cross(x, v)).sum(0)
+  x, v = stretched_spinning_start(sim)
+  p0, L0 = momenta(m, x, v)
   e0 = elastic_energy(sim, x) + 0.5 * (m * (v**2).sum(1)).sum()
   energies = []
   for _ in range(20):
     sim.step(5)
     x, v = view.positions()[0], view.velocities()[0]
     energies.append(elastic_energy(sim, x) + 0.5 * (m * (v**2).sum(1)).sum())
-  p1 = (m[:, None] * v).sum(0)
-  L1 = (m[:, None] * np.cross(x, v)).sum(0)
+  p1, L1 = momenta(m, x, v)
   assert max(energies) <= 1.01 * e0, f"energy grew from {e0:.3e} to {max(energies):.3e}"
   assert energies[-1] < e0, "the deformation never relaxed"
   np.testing.assert_allclose(p1, p0, atol=1e-2 * np.linalg.norm(p0))
   np.testing.assert_allclose(L1, L0, atol=1e-2 * np.linalg.norm(L0))
+
+
+def test_damping_keeps_the_spin_and_damps_the_deformation():
+  """`damping` relaxes towards the rigid motion: both momenta stay, the wobble dies out."""
+  sim = mjsponge.load(FREE.format(iterations=8, damping=50), device="cpu")
+  view = sim.sponges["sponge"]
+  m = node_masses(sim)
+  x, v = stretched_spinning_start(sim)
+  p0, L0 = momenta(m, x, v, about_centre=True)
+  e0 = elastic_energy(sim, x)
+  sim.step(100)  # 0.2 s: ten damping times
+  x, v = view.positions()[0], view.velocities()[0]
+  p1, L1 = momenta(m, x, v, about_centre=True)
+  np.testing.assert_allclose(p1, p0, atol=1e-2 * np.linalg.norm(p0))
+  # the spin alone (the undamped sponge keeps it within ~1% in float32 too)
+  np.testing.assert_allclose(L1, L0, atol=2e-2 * np.linalg.norm(L0))
+
+  def inertia(x):
+    r = x - (m[:, None] * x).sum(0) / m.sum()
+    return r, (m * (r**2).sum(1)).sum() * np.eye(3) - (m[:, None, None] * r[:, :, None] * r[:, None, :]).sum(0)
+
+  r, i1 = inertia(x)
+  omega = np.linalg.solve(i1, L1)
+  wobble = v - p1 / m.sum() - np.cross(omega, r)
+  # back at rest shape it spins as a rigid body with the same angular momentum (faster than
+  # 2 rad/s: the stretched start had the larger moment of inertia)
+  _, i_rest = inertia(view.rest_positions()[0])
+  assert omega[2] == pytest.approx(L0[2] / i_rest[2, 2], rel=0.03), "the sponge lost its spin"
+  assert np.abs(wobble).max() < 1e-3, f"deformation velocity {np.abs(wobble).max():.2e} m/s left after ten damping times"
+  assert elastic_energy(sim, x) < 0.05 * e0
 
 
 def test_patch_test_converges_to_affine(free_sponge):
@@ -262,11 +303,14 @@ def test_compression_recovers_young_and_poisson():
   F = np.linalg.lstsq(X, cur[inner], rcond=None)[0][:3].T
   nu = -0.5 * (F[0, 0] + F[1, 1] - 2.0) / (F[2, 2] - 1.0)
   assert nu == pytest.approx(0.2, rel=0.25), f"effective Poisson ratio {nu:.3f}"
-  # release: the block springs back to its rest bounding box
+  # release: the block springs back to its rest bounding box, measured in its own frame (on these
+  # frictionless plates nothing stops the slow spin about z the pressed lattice picks up, see NOTES)
   _set_ctrl(sim, 0.02)
   sim.step(300)
   cur = view.positions()[0]
-  np.testing.assert_allclose(np.ptp(cur, 0), np.ptp(rest, 0), rtol=0.02)
+  a, b = cur - cur.mean(0), rest - rest.mean(0)
+  u, _, vt = np.linalg.svd(b.T @ a)
+  np.testing.assert_allclose(np.ptp(a @ (u @ vt).T, 0), np.ptp(b, 0), rtol=0.02)
 
 
 @pytest.mark.slow
@@ -339,7 +383,7 @@ def test_sponge_shapes_from_a_geom_and_a_mesh():
 
 
 def test_pin_without_nodes_inside_is_an_error(tmp_path):
-  xml = FREE.format(iterations=2).replace(
+  xml = FREE.format(iterations=2, damping=0).replace(
     '<config key="iterations" value="2"/>', '<config key="iterations" value="2"/><config key="pin" value="far"/>'
   ).replace("<worldbody>", '<worldbody><body name="far" pos="1 1 1"><geom size="0.01"/></body>')
   path = tmp_path / "pin.xml"
