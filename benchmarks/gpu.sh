@@ -13,13 +13,13 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee -a "$log"
 for part in $parts; do
   echo "== $part $(date +%T)" | tee -a "$log"
   case $part in
-    sponge) timeout 150 python benchmarks/sponge.py --out "$out/sponge.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
-    render) timeout 150 python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
+    sponge) timeout ${T_SPONGE:-150} python benchmarks/sponge.py --out "$out/sponge.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
+    render) timeout ${T_RENDER:-150} python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
     fluid)
       for c in 8000x1 4000x64 256000x1 1000000x1 64000x1; do
-        timeout 100 python benchmarks/fluid.py --cases "$c" --out "$out/fluid_$c.json" 2>&1 | grep -v "^Module" | tee -a "$log"
+        timeout ${T_FLUID:-100} python benchmarks/fluid.py --cases "$c" --out "$out/fluid_$c.json" 2>&1 | grep -v "^Module" | tee -a "$log"
       done ;;
-    tests) timeout 200 python -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tail -30 | tee -a "$log" ;;
+    tests) timeout ${T_TESTS:-200} python -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tail -30 | tee -a "$log" ;;
   esac
 done
 echo "== end $(date +%T)" | tee -a "$log"
