@@ -3,6 +3,7 @@
 # benchmarks, then the CUDA-graph tests. Results go to $OUT (default ./gpu_results), one JSON per
 # benchmark and one log; a case that hangs is cut off by `timeout` so the others still run.
 #   OUT=/tmp/res bash benchmarks/gpu.sh [sponge|render|fluid|tests ...]
+# Limits per part in seconds: T_SPONGE, T_RENDER, T_TESTS (defaults 150, 150, 200), T_FLUID per case (100).
 set -u
 export PYTHONUNBUFFERED=1
 out=${OUT:-gpu_results}
