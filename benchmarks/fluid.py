@@ -10,12 +10,13 @@ same particle counts in the same process for comparison, timed per substep.
 """
 
 import argparse
-import json
 import os
 import time
 
 import numpy as np
 import warp as wp
+
+import results_file
 
 DEFAULT_CASES = ["8000x1", "64000x1", "256000x1", "1000000x1", "4000x64"]
 
@@ -109,13 +110,7 @@ def main():
       results["warp_example_sph"].append(e)
       print(f"warp sph  {e['particles']:>8d}       {e['ms_per_substep']:8.3f} ms/substep "
             f"{e['particle_substeps_per_s'] / 1e6:8.2f} M particle-substeps/s", flush=True)
-    _save(args.out, results)  # after every case: a cut-off run keeps what finished
-
-
-def _save(path, results):
-  if path:
-    with open(path, "w") as f:
-      json.dump(results, f, indent=1)
+    results_file.save(args.out, results)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,12 @@ On CUDA the simulation step and the frame are each replayed as CUDA graphs.
 """
 
 import argparse
-import json
 import math
 import time
 
 import warp as wp
+
+import results_file
 
 ALL_CASES = ["render", "sim_render", "batch", "cpu"]
 
@@ -200,13 +201,7 @@ def main():
       print(f"batch       {r['nworld']} worlds at {r['width']}x{r['height']}: {r['images_per_s']:.0f} images/s render only, "
             f"{r['images_per_s_with_one_step']:.0f} images/s with a step each", flush=True)
     results[case] = r
-    _save(args.out, results)  # after every case: a cut-off run keeps what finished
-
-
-def _save(path, results):
-  if path:
-    with open(path, "w") as f:
-      json.dump(results, f, indent=1)
+    results_file.save(args.out, results)
 
 
 if __name__ == "__main__":

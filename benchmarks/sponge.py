@@ -9,10 +9,11 @@ per-substep work (prediction, velocities, damping) and of MuJoCo Warp's step.
 """
 
 import argparse
-import json
 import time
 
 import warp as wp
+
+import results_file
 
 DEFAULT_CASES = ["1000x1", "10000x1", "100000x1", "1000x256"]
 
@@ -72,15 +73,9 @@ def main():
       "tet_solves_per_s": view.block.lattice.ntet * nworld / (per_iter * 1e-3), "graph": sim._graph is not None,
     }
     results["cases"].append(r)
-    _save(args.out, results)  # after every case: a cut-off run keeps what finished
+    results_file.save(args.out, results)
     print(f"sponge {r['nodes']:>7d} nodes x {nworld:<4d} {per_iter:8.3f} ms/iteration  {t_hi:8.2f} ms/step (10 it, "
           f"{sim.nsubstep} substeps)  {r['tet_solves_per_s'] / 1e6:8.1f} M tet solves/s  graph={r['graph']}", flush=True)
-
-
-def _save(path, results):
-  if path:
-    with open(path, "w") as f:
-      json.dump(results, f, indent=1)
 
 
 if __name__ == "__main__":
