@@ -280,9 +280,9 @@ def contacts(
 @wp.struct
 class RigidMoments:
   """Per (nworld, nsponge) sums over a sponge's nodes, positions r taken from its first node (which
-  keeps float32 sums of large lattices far from the world origin accurate)."""
+  keeps float32 sums of large lattices far from the world origin accurate). The sum of m is the
+  sponge's constant mass, `SpongeSolver.sponge_mass`."""
 
-  mass: wp.array2d(dtype=float)  # sum m
   first: wp.array2d(dtype=wp.vec3)  # sum m r
   linear: wp.array2d(dtype=wp.vec3)  # sum m v
   angular: wp.array2d(dtype=wp.vec3)  # sum m r x v
@@ -294,6 +294,7 @@ def update_velocity(
   nodes: NodeModel,
   nnode: int,
   sponge_first: wp.array(dtype=int),
+  damping: wp.array(dtype=float),
   dt: float,
   x_prev: wp.array(dtype=wp.vec3),
   x: wp.array(dtype=wp.vec3),
@@ -308,10 +309,11 @@ def update_velocity(
   if not (wp.isfinite(x[i]) and wp.isfinite(v[i])):
     wp.atomic_min(health.nan_step, worldid, health.step[worldid])
   sp = nodes.sponge[k]
+  if damping[sp] == 0.0:  # the moments serve the damping alone
+    return
   m = nodes.mass[k]
   r = x[i] - x[worldid * nnode + sponge_first[sp]]
   vi = v[i]
-  wp.atomic_add(moments.mass, worldid, sp, m)
   wp.atomic_add(moments.first, worldid, sp, m * r)
   wp.atomic_add(moments.linear, worldid, sp, m * vi)
   wp.atomic_add(moments.angular, worldid, sp, m * wp.cross(r, vi))
@@ -323,6 +325,7 @@ def damp_velocity(
   nodes: NodeModel,
   nnode: int,
   sponge_first: wp.array(dtype=int),
+  sponge_mass: wp.array(dtype=float),
   damping: wp.array(dtype=float),
   dt: float,
   x: wp.array(dtype=wp.vec3),
@@ -337,7 +340,7 @@ def damp_velocity(
   if nodes.pin_collider[k] >= 0 or damping[sp] == 0.0:
     return
   i = worldid * nnode + k
-  m = moments.mass[worldid, sp]
+  m = sponge_mass[sp]
   rc = moments.first[worldid, sp] / m
   vc = moments.linear[worldid, sp] / m
   # about the centre of mass: L = sum m r x v - M rc x vc, I = sum m (|r|^2 E - r r^T) - M (...)c
@@ -532,8 +535,9 @@ class SpongeSolver:
     self.lam = wp.zeros((nworld, self.ntet * NCON), dtype=float, device=device)  # XPBD multipliers, per substep
     ns = len(self.blocks)
     self.sponge_first = wp.array(np.array([b.start for b in self.blocks], dtype=np.int32), dtype=int, device=device)
+    self.sponge_mass = wp.array(np.array([b.mass for b in self.blocks], dtype=np.float32), dtype=float, device=device)
+    self.damped = any(d > 0.0 for d in damping)
     self.moments = RigidMoments()
-    self.moments.mass = wp.zeros((nworld, ns), dtype=float, device=device)
     self.moments.first = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
     self.moments.linear = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
     self.moments.angular = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
@@ -568,15 +572,18 @@ class SpongeSolver:
           device=dev,
         )
     mo = self.moments
-    for a in (mo.mass, mo.first, mo.linear, mo.angular, mo.second):
-      a.zero_()
+    if self.damped:
+      for a in (mo.first, mo.linear, mo.angular, mo.second):
+        a.zero_()
     wp.launch(
-      update_velocity, dim=(nw, nn), inputs=[self.nodes, nn, self.sponge_first, dt, self.x_prev, self.x, self.v, mo, health],
-      device=dev,
+      update_velocity, dim=(nw, nn),
+      inputs=[self.nodes, nn, self.sponge_first, self.damping, dt, self.x_prev, self.x, self.v, mo, health], device=dev,
     )
-    wp.launch(
-      damp_velocity, dim=(nw, nn), inputs=[self.nodes, nn, self.sponge_first, self.damping, dt, self.x, mo, self.v], device=dev
-    )
+    if self.damped:
+      wp.launch(
+        damp_velocity, dim=(nw, nn),
+        inputs=[self.nodes, nn, self.sponge_first, self.sponge_mass, self.damping, dt, self.x, mo, self.v], device=dev,
+      )
 
   def reset(self, mask: wp.array):
     wp.launch(_reset_nodes, dim=(self.nworld, self.nnode), inputs=[self.nnode, mask, self.x0], outputs=[self.x, self.v], device=self.device)
