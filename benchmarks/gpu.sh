@@ -3,9 +3,17 @@
 # benchmarks, then the CUDA-graph tests. Results go to $OUT (default ./gpu_results), one JSON per
 # benchmark and one log; a case that hangs is cut off by `timeout` so the others still run.
 #   OUT=/tmp/res bash benchmarks/gpu.sh [sponge|render|fluid|tests ...]
+# Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
+# compilation on the card.
 # Limits per part in seconds: T_SPONGE, T_RENDER, T_TESTS (defaults 150, 150, 200), T_FLUID per case (100).
 set -u
 export PYTHONUNBUFFERED=1
+# CUBIN output, so a cache built without a card by benchmarks/aot_cache.py is found (Warp picks PTX
+# when the driver is at least as new as its toolkit); a sitecustomize sets it in every Python.
+site=$(mktemp -d)
+trap 'rm -rf "$site"' EXIT
+printf 'try:\n  import warp\n  warp.config.cuda_output = "cubin"\nexcept ImportError:\n  pass\n' > "$site/sitecustomize.py"
+export PYTHONPATH="$site${PYTHONPATH:+:$PYTHONPATH}"
 out=${OUT:-gpu_results}
 mkdir -p "$out"
 parts=${*:-sponge render fluid tests}
@@ -14,13 +22,13 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee -a "$log"
 for part in $parts; do
   echo "== $part $(date +%T)" | tee -a "$log"
   case $part in
-    sponge) timeout ${T_SPONGE:-150} python benchmarks/sponge.py --out "$out/sponge.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
-    render) timeout ${T_RENDER:-150} python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | grep -v "^Module" | tee -a "$log" ;;
+    sponge) timeout ${T_SPONGE:-150} python benchmarks/sponge.py --out "$out/sponge.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
+    render) timeout ${T_RENDER:-150} python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     fluid)
       for c in 8000x1 4000x64 256000x1 1000000x1 64000x1; do
-        timeout ${T_FLUID:-100} python benchmarks/fluid.py --cases "$c" --out "$out/fluid_$c.json" 2>&1 | grep -v "^Module" | tee -a "$log"
+        timeout ${T_FLUID:-100} python benchmarks/fluid.py --cases "$c" --out "$out/fluid_$c.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log"
       done ;;
     tests) timeout ${T_TESTS:-200} python -m pytest -q -p no:cacheprovider tests/test_gpu.py 2>&1 | tail -30 | tee -a "$log" ;;
   esac
 done
-echo "== end $(date +%T)" | tee -a "$log"
+echo "== end $(date +%T); CUDA modules compiled here: $(grep -c "cuda.*(compiled)" "$out/modules.log" 2>/dev/null), from the cache: $(grep -c "cuda.*(cached)" "$out/modules.log" 2>/dev/null)" | tee -a "$log"
