@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Packs what the GPU machine lacks into two carries of the device tool instead of three: warp-lang
+# unpacked and xz-compressed (the wheel's zip deflate leaves warp.so at ~100 MB; xz gets it smaller),
+# the other wheels staged by ../shared/device/wheels.sh, and a Warp kernel cache built here by
+# benchmarks/aot_cache.py (CPU objects and sm_90 CUBINs), so the card compiles almost nothing.
+#
+#   bash ../shared/device/wheels.sh pytest pluggy iniconfig          # once: .devwheels/
+#   WARP_CACHE_PATH=/tmp/gpucache python benchmarks/aot_cache.py     # after kernel changes
+#   bash benchmarks/device_pack.sh /tmp/gpucache                     # .devpack/a, .devpack/b
+# Then, back to back on the device (the machine stays warm ~30 s between calls):
+#   carry [".devpack/a"]  command: bash .devpack/a/stage.sh
+#   carry [".devpack/b", "mjsponge_plugin/libmjsponge_plugin.so"]
+#         command: source .devpack/b/stage.sh && OUT=$OUT bash benchmarks/gpu.sh tests sponge render
+# stage.sh leaves PYTHONPATH=/tmp/site:$PWD and WARP_CACHE_PATH=/tmp/wpcache set when sourced.
+set -euo pipefail
+cache=${1:?usage: device_pack.sh KERNEL_CACHE_DIR [WARP_TAR_XZ]}
+root=$(git rev-parse --show-toplevel)
+cd "$root"
+grep -qx '/.devpack/' .git/info/exclude 2>/dev/null || echo '/.devpack/' >> .git/info/exclude
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+if [ -n "${2:-}" ]; then  # an earlier run's warp.tar.xz (compressing takes minutes)
+  cp "$2" "$work/warp.tar.xz"
+else
+  cat .devwheels/p1/chunk.00 .devwheels/p2/chunk.01 .devwheels/p3/chunk.02 > "$work/warp_lang-1.20.1-py3-none-manylinux_2_28_x86_64.whl"
+  python3 -m pip install -q --no-deps --no-compile --target "$work/site" "$work"/warp_lang-*.whl
+  tar -C "$work/site" -cf - warp warp_lang-1.20.1.dist-info | xz -6 -T0 > "$work/warp.tar.xz"
+fi
+(cd "$cache" && find . -type f \( -name "*.meta" -o -name "*.o" -o -name "*.cubin" -o -path "*/lto/*" \) \
+  | tar -cf - -T - | xz -9 -T0) > "$work/kernels.tar.xz"
+rm -rf .devpack; mkdir -p .devpack/a .devpack/b
+split -b 64000000 -d -a 1 "$work/warp.tar.xz" "$work/warp.tar.xz."
+[ ! -e "$work/warp.tar.xz.2" ] || { echo "warp does not fit two carries" >&2; exit 1; }
+mv "$work/warp.tar.xz.0" .devpack/a/
+mv "$work/warp.tar.xz.1" "$work/kernels.tar.xz" .devpack/b/
+# MuJoCo Studio, GLFW and PyOpenGL serve MuJoCo's own viewer and OpenGL renderer, which the GPU run
+# does not use; leaving them out makes room for warp's second part.
+for f in .devwheels/p3/*.whl; do
+  case $(basename "$f") in warp_lang*|mujoco_studio*|glfw*|pyopengl*) ;; *) cp "$f" .devpack/b/ ;; esac
+done
+for p in a b; do
+  cat > ".devpack/$p/stage.sh" <<'STAGE'
+# Copies this part to /tmp/devpack; once both are there, installs into /tmp/site and unpacks the
+# kernel cache into /tmp/wpcache. Source it to keep PYTHONPATH and WARP_CACHE_PATH.
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+mkdir -p /tmp/devpack && cp "$here"/* /tmp/devpack/
+if [ -e /tmp/devpack/warp.tar.xz.0 ] && [ -e /tmp/devpack/warp.tar.xz.1 ] && [ ! -e /tmp/site/.done ]; then
+  mkdir -p /tmp/site /tmp/wpcache
+  cat /tmp/devpack/warp.tar.xz.0 /tmp/devpack/warp.tar.xz.1 | python3 -c "import sys, tarfile; tarfile.open(fileobj=sys.stdin.buffer, mode='r|xz').extractall('/tmp/site', filter='data')"
+  python3 -c "import tarfile; tarfile.open('/tmp/devpack/kernels.tar.xz').extractall('/tmp/wpcache', filter='data')"
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site /tmp/devpack/*.whl
+  touch /tmp/site/.done
+fi
+if [ -e /tmp/site/.done ]; then
+  export PYTHONPATH=/tmp/site:$PWD WARP_CACHE_PATH=/tmp/wpcache
+  echo "staged: PYTHONPATH=$PYTHONPATH WARP_CACHE_PATH=$WARP_CACHE_PATH"
+else
+  echo "staged part $(basename "$here") of a, b"
+fi
+STAGE
+done
+du -sb .devpack/a .devpack/b
