@@ -44,12 +44,23 @@ for p in a b; do
 # kernel cache into /tmp/wpcache. Source it to keep PYTHONPATH and WARP_CACHE_PATH.
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 mkdir -p /tmp/devpack && cp "$here"/* /tmp/devpack/
+# untar ARCHIVE|- DIR, xz-compressed, in Python (the image may lack xz)
+untar='import sys, tarfile
+src = sys.argv[1]
+tf = tarfile.open(fileobj=sys.stdin.buffer, mode="r|xz") if src == "-" else tarfile.open(src)
+tf.extractall(sys.argv[2], **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))'
 if [ -e /tmp/devpack/warp.tar.xz.0 ] && [ -e /tmp/devpack/warp.tar.xz.1 ] && [ ! -e /tmp/site/.done ]; then
-  mkdir -p /tmp/site /tmp/wpcache
-  cat /tmp/devpack/warp.tar.xz.0 /tmp/devpack/warp.tar.xz.1 | python3 -c "import sys, tarfile; tarfile.open(fileobj=sys.stdin.buffer, mode='r|xz').extractall('/tmp/site', filter='data')"
-  python3 -c "import tarfile; tarfile.open('/tmp/devpack/kernels.tar.xz').extractall('/tmp/wpcache', filter='data')"
-  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site /tmp/devpack/*.whl
-  touch /tmp/site/.done
+  if (
+    set -e
+    mkdir -p /tmp/site /tmp/wpcache
+    cat /tmp/devpack/warp.tar.xz.0 /tmp/devpack/warp.tar.xz.1 | python3 -c "$untar" - /tmp/site
+    python3 -c "$untar" /tmp/devpack/kernels.tar.xz /tmp/wpcache
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site /tmp/devpack/*.whl
+  ); then
+    touch /tmp/site/.done
+  else
+    echo "staging failed" >&2
+  fi
 fi
 if [ -e /tmp/site/.done ]; then
   export PYTHONPATH=/tmp/site:$PWD WARP_CACHE_PATH=/tmp/wpcache
