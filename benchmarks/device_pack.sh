@@ -66,7 +66,7 @@ if [ -e /tmp/site/.done ]; then
   export PYTHONPATH=/tmp/site:$PWD WARP_CACHE_PATH=/tmp/wpcache
   echo "staged: PYTHONPATH=$PYTHONPATH WARP_CACHE_PATH=$WARP_CACHE_PATH"
 else
-  echo "staged part $(basename "$here") of a, b"
+  echo "part $(basename "$here") copied; not installed (both parts needed, or staging failed)"
 fi
 STAGE
 done
