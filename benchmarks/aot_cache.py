@@ -2,8 +2,8 @@
 
   WARP_CACHE_PATH=/tmp/gpucache python benchmarks/aot_cache.py --arch 90
 
-Every scene of the GPU measurements (`benchmarks/gpu.sh`: tests/test_gpu.py, the sponge, render and
-fluid benchmarks) is loaded and stepped on the CPU, which creates all the kernels they use (MuJoCo
+Every scene of the GPU measurements (`benchmarks/gpu.sh`: tests/test_gpu.py, the sponge, robot,
+environment, render and fluid benchmarks) is loaded and stepped on the CPU, which creates all the kernels they use (MuJoCo
 Warp builds some per model) and leaves their CPU objects in the cache (test_gpu.py's CPU reference
 needs them); each module is then compiled to a CUBIN for `--arch` with NVRTC. On the card, Warp
 finds a module under the same content hash and loads it instead of compiling, provided it chose
@@ -41,6 +41,10 @@ def build_kernels():
   robot.time_sponge(2, wp.get_device("cpu"), 1)
   robot.time_rigid(2, wp.get_device("cpu"), 1)
   mjsponge.load(fluid.tank_xml(1000), nworld=2, device="cpu").step(2)
+  import envs  # benchmarks/envs.py: the environments' own kernels and scenes
+
+  for task in ("Lift-v0", "Squeeze-v0"):
+    envs.bench(task, 2, 1, "cpu", False)
   sim = mjsponge.load(render.paper_scene(), nworld=2, device="cpu")
   sim.step(2)
   Renderer(sim, None, 16, 12).render_device()

@@ -6,7 +6,7 @@
 #   OUT=/tmp/res bash benchmarks/gpu.sh [sponge|render|fluid|tests ...]
 # Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
 # compilation on the card.
-# Limits per part in seconds: T_TESTS, T_SPONGE, T_ROBOT, T_RENDER (defaults 200, 150, 150, 150),
+# Limits per part in seconds: T_TESTS, T_SPONGE, T_ROBOT, T_RENDER, T_ENVS (200, 150, 150, 150, 240),
 # T_FLUID (200). At most six files land in $OUT (the device tool brings back eight).
 set -u
 export PYTHONUNBUFFERED=1
@@ -25,6 +25,7 @@ for part in $parts; do
   echo "== $part $(date +%T)" | tee -a "$log"
   case $part in
     sponge) timeout ${T_SPONGE:-150} python benchmarks/sponge.py --solve fused colors --cases 1000x1 10000x1 100000x1 1000x256 1000x4096 --out "$out/sponge.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
+    envs) timeout ${T_ENVS:-240} python benchmarks/envs.py --tasks Lift-v0 Squeeze-v0 --nworld 1 64 1024 4096 --steps ${ENV_STEPS:-10} --out "$out/envs.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     robot) timeout ${T_ROBOT:-150} python benchmarks/robot.py --out "$out/robot.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     render) timeout ${T_RENDER:-150} python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     fluid) timeout ${T_FLUID:-200} python benchmarks/fluid.py --cases 8000x1 256000x1 1000000x1 4000x64 --out "$out/fluid.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;

@@ -19,3 +19,17 @@ def _point_mediapy_at_ffmpeg():
 
 
 _point_mediapy_at_ffmpeg()
+
+
+def _register_envs():
+  # the Gymnasium tasks (mjsponge/Lift-v0, ...), only where gymnasium is installed: the core runs without it
+  try:
+    import gymnasium  # noqa: F401  pylint: disable=import-outside-toplevel,unused-import
+  except ImportError:
+    return
+  from .envs import register  # pylint: disable=import-outside-toplevel
+
+  register()
+
+
+_register_envs()

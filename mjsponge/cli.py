@@ -1,4 +1,5 @@
-"""Command line interface: `mjsponge run SCENE`, `mjsponge render SCENE`, `mjsponge view SCENE`, `mjsponge keys`
+"""Command line interface: `mjsponge run SCENE`, `mjsponge render SCENE`, `mjsponge view SCENE`, `mjsponge export SCENE`,
+`mjsponge keys`
 (also `python -m mjsponge`)."""
 
 from __future__ import annotations
@@ -302,6 +303,40 @@ def _cmd_view(args) -> int:
   return 0
 
 
+def _cmd_export(args) -> int:
+  """`mjsponge export SCENE --out clip.usda`: one world as a USD animation (mjsponge.render.usd)."""
+  nworld = args.nworld if args.nworld is not None else args.world + 1
+  if args.world >= nworld:
+    return _error(f"--world {args.world}: there are {nworld} worlds (0 to {nworld - 1}); raise --nworld")
+  try:
+    from .render import usd  # pylint: disable=import-outside-toplevel
+
+    usd.require_pxr()  # before the load: a missing pxr is told at once
+  except ImportError as e:
+    return _error(e)
+  bad = _device_error(args.device)
+  if bad:
+    return _error(bad)
+  print(f"loading {args.scene} (the first load compiles kernels; they are cached afterwards)", file=sys.stderr)
+  try:
+    sim = load(args.scene, nworld=nworld, device=args.device)
+    _set_ctrl(sim, args.ctrl)
+    control = load_control(args.control) if args.control else None
+  except (ValueError, FileNotFoundError, TypeError) as e:
+    return _error(e)
+  start = time.perf_counter()
+  try:
+    path = usd.export_usd(sim, args.out, args.seconds, args.fps, control, world=args.world, progress=not args.no_progress)
+  except (SimulationDiverged, ValueError, RuntimeError) as e:
+    return _error(e)
+  except KeyboardInterrupt:
+    print("mjsponge: interrupted", file=sys.stderr)
+    return 130
+  print(path)
+  print(f"sim time {sim.time:.4f} s, {time.perf_counter() - start:.1f} s wall (world {args.world} of {nworld})", file=sys.stderr)
+  return 0
+
+
 def _nonnegative_int(text: str) -> int:
   try:
     v = int(text)
@@ -358,6 +393,18 @@ def _parser() -> argparse.ArgumentParser:
   vw.add_argument("--speed", type=_positive_float, default=1.0, help="at most this times real time (default 1)")
   vw.add_argument("--device", default=None, help="Warp device: cpu, cuda, cuda:1 (default: CUDA if present)")
   vw.set_defaults(func=_cmd_view)
+  ex = sub.add_parser("export", help="simulate an MJCF scene and write one world as a USD animation (needs mjsponge[usd])")
+  ex.add_argument("scene", metavar="SCENE", help="MJCF file")
+  ex.add_argument("-o", "--out", required=True, metavar="OUT", help="USD file: .usda (text), .usdc or .usd")
+  ex.add_argument("--seconds", type=_positive_float, default=3.0, help="simulated seconds (default 3.0)")
+  ex.add_argument("--fps", type=_positive_float, default=30.0, help="frames per simulated second (default 30)")
+  ex.add_argument("--world", type=_nonnegative_int, default=0, help="the world written (default 0)")
+  ex.add_argument("--nworld", type=_positive_int, default=None, help="worlds simulated in parallel (default: --world + 1)")
+  ex.add_argument("--device", default=None, help="Warp device: cpu, cuda, cuda:1 (default: CUDA if present)")
+  ex.add_argument("--ctrl", type=float, nargs="+", metavar="V", help="hold the actuator inputs at these values")
+  ex.add_argument("--control", metavar="FILE.py", help="a Python file defining control(sim) -> ctrl (nworld, nu), called every step")
+  ex.add_argument("--no-progress", action="store_true", help="no progress bar")
+  ex.set_defaults(func=_cmd_export)
   keys = sub.add_parser("keys", help="print the config keys of mjsponge.fluid and mjsponge.sponge")
   keys.set_defaults(func=_cmd_keys)
   return p

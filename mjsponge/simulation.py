@@ -11,7 +11,8 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
-from . import geometry, stepper
+from . import divergence, geometry, stepper
+from .couplings import bodies as bodies_mod
 from .couplings import pores as pores_mod
 from .loading import blocks, mjcf
 from .loading.config import PLUGIN_SPECS, ConfigError, parse_config
@@ -27,6 +28,7 @@ class SimulationDiverged(RuntimeError):
   """The simulation produced NaN, lost particles out of its domain, or blew a sponge apart."""
 
 
+NCON_BYTES = 4 * sponge_model.NCON  # a tet's XPBD multipliers
 BURST_VOLUME = 3.0  # a sponge whose enclosed volume exceeds its rest volume this many times is blown apart
 CRUSHED_VOLUME = 0.05  # ... or crushed, below this fraction (squeezed to 40% thickness keeps ~0.6)
 
@@ -37,6 +39,7 @@ def _reset_health(mask_in: wp.array(dtype=bool), health: Health):
   if mask_in[w]:
     health.nan_step[w] = INT_MAX
     health.escape_step[w] = INT_MAX
+    health.speed_step[w] = INT_MAX
     health.step[w] = 0
 
 
@@ -106,6 +109,7 @@ class Simulation:
     nc = max(self.colliders.nposed, 1)
     self.poses = [geometry.make_poses(nworld, nc, device) for _ in range(2)]
     self.impulse = wp.zeros((nworld, mjm.nbody), dtype=wp.spatial_vector, device=device)
+    self.body_motion = bodies_mod.make_motion(mjm, nworld, device)  # the bodies within the step
     self.xfrc_user = wp.zeros((nworld, mjm.nbody), dtype=wp.spatial_vector, device=device)
     self.all_worlds = wp.ones(nworld, dtype=bool, device=device)
     self.health = make_health(nworld, device)
@@ -116,6 +120,7 @@ class Simulation:
     self.nsubstep, self.substep_dt = 1, self.timestep
     if sponge_specs:
       self.sponge_model = sponge_model.build_model(sponge_specs, mjm, mjd, self.colliders, device, self.source)
+      self._check_sponge_memory(sponge_specs[0].body)
       self.sponge_state = sponge_model.SpongeState(self.sponge_model, nworld, device)
       if water_specs:
         water_specs = water_specs + pores_mod.pore_water_specs(self.sponge_model, water_specs[0], device)
@@ -137,8 +142,40 @@ class Simulation:
     self.sponges = {}
     if self.sponge_model is not None:
       self.sponges = {b.name: SpongeView(self, b, i) for i, b in enumerate(self.sponge_model.blocks)}
+    self.speed_check = None
+    if self.sponge_model is not None:
+      self.speed_check = divergence.make_speed_check(
+        divergence.fall_speed(mjm.opt.gravity, self._scene_height(mjm, mjd)), nworld, len(self.sponge_model.blocks), device
+      )
     self._graph = None
     self._steps_since_check = 0
+
+  def _check_sponge_memory(self, body: str):
+    """Every sponge of every world in one flat node array: its indices must fit int32, and on a
+    GPU the state (positions, velocities, saturation, inverse masses: 44 bytes a node; the XPBD
+    multipliers: 28 a tet) must fit the free memory."""
+    sm, nw = self.sponge_model, self.nworld
+    need = nw * (sm.nnode * 44 + sm.ntet * NCON_BYTES)
+    if nw * max(sm.nnode, sm.ntet * sponge_model.NCON) >= 2**31 - 1 or (self.device.is_cuda and need > self.device.free_memory):
+      raise ConfigError(
+        self.source, body, "spacing",
+        f"the sponges need {sm.nnode} lattice nodes ({sm.ntet} tets) per world, {sm.nnode * nw} in {nw} worlds, about "
+        f"{need / 2**30:.1f} GiB on {self.device}: more than it can hold; raise the spacing or use fewer worlds",
+      )
+
+  def _scene_height(self, mjm, mjd) -> float:
+    """The scene's extent along gravity, m: the fluid's domain, or (dry) the box that the default
+    domain would give the sponges and the finite colliders."""
+    g = np.asarray(mjm.opt.gravity, dtype=float)
+    up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
+    if self.water_model is not None:
+      p = self.water_model.params
+      lo, hi = np.array(p.lo), np.array(p.hi)
+    else:
+      r = self.sponge_model.rest
+      box = _default_domain(mjm, mjd, [(r.min(0), r.max(0))], min(b.lattice.spacing for b in self.sponge_model.blocks))
+      lo, hi = box[:3], box[3:]
+    return float(np.abs(up) @ (hi - lo))
 
   def _build_water(self, mjm, mjd, specs):
     water, sponges, keep_out = [], [], []
@@ -230,35 +267,70 @@ class Simulation:
     if self._steps_since_check >= self.check_every:
       self.check()
 
-  def check(self):
-    """Raises SimulationDiverged if any world produced NaN or lost particles (syncs the device)."""
-    self._steps_since_check = 0
+  def _diagnose(self) -> dict:
+    """{world: what went wrong there} for the worlds that diverged (syncs the device)."""
+    out = {}
     if self.water_model is None and self.sponge_model is None:
-      return
+      return out
+    sc = self.speed_check
+    if sc is not None:
+      with wp.ScopedDevice(self.device):
+        divergence.measure(sc, self.sponge_model, self.sponge_state, self.colliders, self.poses[0], self.health)
     nan = self.health.nan_step.numpy()
     esc = self.health.escape_step.numpy()
+    fast = self.health.speed_step.numpy()
+    hint = "Lower the timestep or raise the sponge's 'iterations'."
+    if self.water_model is not None:
+      p = self.water_model.params
+      hint = (
+        f"The fluid domain is {tuple(round(v, 4) for v in (*p.lo, *p.hi))} m. Lower the timestep, raise the "
+        "fluid's 'sound_speed' or 'artificial_viscosity', or give a larger 'domain'."
+      )
+    at = lambda w, steps: f"at MuJoCo step {steps[w]} (t = {steps[w] * self.timestep:.4f} s)"
     for w in range(self.nworld):
       for steps, what in ((nan, "a NaN or infinite position or velocity"), (esc, "fluid particles left the domain")):
-        if steps[w] != INT_MAX:
-          hint = "Lower the timestep or raise the sponge's 'iterations'."
-          if self.water_model is not None:
-            p = self.water_model.params
-            hint = (
-              f"The fluid domain is {tuple(round(v, 4) for v in (*p.lo, *p.hi))} m. Lower the timestep, raise the "
-              "fluid's 'sound_speed' or 'artificial_viscosity', or give a larger 'domain'."
-            )
-          raise SimulationDiverged(
-            f"{self.source}: world {w}: {what} at MuJoCo step {steps[w]} (t = {steps[w] * self.timestep:.4f} s). {hint}"
-          )
+        if steps[w] != INT_MAX and w not in out:
+          out[w] = f"{self.source}: world {w}: {what} {at(w, steps)}. {hint}"
+    if sc is not None:
+      deform, limit = sc.deform.numpy(), divergence.bound(sc)
+      for w in np.flatnonzero(fast != INT_MAX):
+        if w in out:
+          continue
+        s = int(np.argmax(deform[w] / limit[w]))
+        out[w] = (
+          f"{self.source}: world {w}: sponge '{self.sponge_model.blocks[s].name}' was blown apart: its nodes deform at "
+          f"{deform[w, s]:.3g} m/s, more than {divergence.SPEED_FACTOR:g} times the fastest the scene explains (a fall over "
+          f"its height, {sc.fall:.3g} m/s, the fastest collider, the sponge's own rigid motion), found {at(w, fast)}. Lower "
+          "the timestep, make light bodies holding it heavier, or move bodies (mocap ones too) into it gradually."
+        )
     for name, view in self.sponges.items():
       # a sponge blown apart (or crushed flat) keeps finite numbers: judge it by its volume
       ratio = view.volume() / view.rest_volume
       for w in np.flatnonzero((ratio > BURST_VOLUME) | (ratio < CRUSHED_VOLUME)):
-        raise SimulationDiverged(
-          f"{self.source}: world {w}: sponge '{name}' was blown apart or crushed: its volume is {ratio[w]:.2f} times its rest "
-          f"volume at t = {self.times()[w]:.4f} s. Lower the timestep, make light bodies holding it heavier, or check that "
-          "it does not start inside a geom."
-        )
+        if w not in out:
+          out[w] = (
+            f"{self.source}: world {w}: sponge '{name}' was blown apart or crushed: its volume is {ratio[w]:.2f} times its "
+            f"rest volume at t = {self.times()[w]:.4f} s. Lower the timestep, make light bodies holding it heavier, or check "
+            "that it does not start inside a geom."
+          )
+    return out
+
+  def diverged(self) -> np.ndarray:
+    """(nworld,) bool: the worlds that produced NaN, lost fluid out of the domain, or blew a sponge
+    apart (too fast or too large a deformation), without raising, so that a batch can reset only
+    those (`reset(mask)` clears them). Syncs the device; `check` raises on the first."""
+    self._steps_since_check = 0
+    mask = np.zeros(self.nworld, dtype=bool)
+    mask[list(self._diagnose())] = True
+    return mask
+
+  def check(self):
+    """Raises SimulationDiverged naming the first world that produced NaN, lost particles, or blew
+    a sponge apart (see `diverged`; syncs the device)."""
+    self._steps_since_check = 0
+    out = self._diagnose()
+    if out:
+      raise SimulationDiverged(out[min(out)])
 
   @property
   def time(self) -> float:

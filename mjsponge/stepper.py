@@ -2,14 +2,15 @@
 
     mjw.step1                       rigid kinematics and velocities
     water.adopt                     the water as the views left it (original particle order)
+    bodies.begin                    the bodies' velocities at step1; the rest of the scene's push, from past steps
     per substep s (the water's clock, or the sponges' in a dry scene):
-      collider poses at the substep's end (bodies move rigidly with their velocity)
       water.bin, pores.begin        particles and nodes sorted into the water's grid
       water.densities               density, pressure
       pores.densities               + the nodes' solid share; node saturation and pressure
       pores.forces                  each water-node pair's force: acc_ext, opposite on the node
       water.forces                  pressure, viscosity, surface tension, walls, acc_ext -> v*
       pores.lump                    water lumped at nodes, implicit drag as added mass
+      bodies.advance, poses         bodies moved by the impulses so far; collider poses at the substep's end
       sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
       pores.give_back               the water's side of the drag
       water.integrate               positions, walls, health
@@ -39,9 +40,10 @@ def count_step(mask_in: wp.array(dtype=bool), step_out: wp.array(dtype=int)):
     step_out[w] = step_out[w] + 1
 
 
-def substep(sim, poses_now, poses_next, dt: float):
-  """One substep of the water and the sponges between the colliders' two poses."""
-  cs, imp = sim.colliders, sim.impulse
+def substep(sim, s: int, poses_now, poses_next, dt: float):
+  """Substep s of the water and the sponges: forces at the colliders' poses now, then the bodies
+  moved by them (`poses_next`), then the sponge's solve and the water's positions."""
+  cs, imp, bm = sim.colliders, sim.impulse, sim.body_motion
   wm, ws, sm, ss, pores = sim.water_model, sim.water_state, sim.sponge_model, sim.sponge_state, sim.pores
   if wm is not None:
     water.bin(wm, ws)
@@ -52,9 +54,12 @@ def substep(sim, poses_now, poses_next, dt: float):
       pores.densities(wm, ws, ss)
     if pores is not None:
       pores.forces(wm, ws)
-    water.forces(wm, ws, cs, poses_now, dt, imp)
+    # this substep's forces on bodies go to `bm.fresh`: the bodies feel them before they move
+    water.forces(wm, ws, cs, poses_now, dt, bm.fresh)
     if pores is not None:
-      pores.lump(wm, ws, sm, ss, cs, poses_now, dt, imp)
+      pores.lump(wm, ws, sm, ss, cs, poses_now, dt, bm.fresh)
+  bodies.advance(bm, sim.data, s, sim.nsubstep, dt, imp)
+  bodies.poses(cs, bm, sim.data, poses_next)
   if sm is not None:
     sponge.predict_positions(sm, ss, cs, poses_next, dt, imp)
     sponge.solve(sm, ss, cs, poses_next, dt, imp)
@@ -67,18 +72,20 @@ def substep(sim, poses_now, poses_next, dt: float):
 
 def couple(sim):
   """After `mjw.step1`: the step's substeps, their reaction added to `xfrc_applied`."""
-  d = sim.data
-  sim.impulse.zero_()
+  d, bm = sim.data, sim.body_motion
   if sim.water_model is not None:
     water.adopt(sim.water_model, sim.water_state)
   if sim.water_model is not None or sim.sponge_model is not None:
+    # the bodies move through the substeps with the impulses handed to them so far (bodies.py);
     # the poses at the end of one substep are those at the start of the next: two buffers swap
+    bodies.begin(bm, sim.model, d, sim.health.step, sim.impulse, sim.timestep)
     now, nxt = sim.poses
-    bodies.poses_at(sim.colliders, d, 0.0, now)
+    bodies.poses(sim.colliders, bm, d, now)
     for s in range(sim.nsubstep):
-      bodies.poses_at(sim.colliders, d, (s + 1) * sim.substep_dt, nxt)
-      substep(sim, now, nxt, sim.substep_dt)
+      substep(sim, s, now, nxt, sim.substep_dt)
       now, nxt = nxt, now
+  else:
+    sim.impulse.zero_()
   if sim.water_model is not None:
     water.publish(sim.water_model, sim.water_state)
   bodies.apply(sim.impulse, sim.xfrc_user, d, sim.timestep)

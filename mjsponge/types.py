@@ -21,6 +21,7 @@ class Health:
 
   nan_step: wp.array(dtype=int)  # a NaN or infinite position or velocity
   escape_step: wp.array(dtype=int)  # a fluid particle left the domain
+  speed_step: wp.array(dtype=int)  # a sponge deformed faster than the scene explains (`divergence`)
   step: wp.array(dtype=int)  # MuJoCo steps taken since load or reset
 
 
@@ -28,6 +29,7 @@ def make_health(nworld: int, device) -> Health:
   h = Health()
   h.nan_step = wp.full(nworld, INT_MAX, dtype=int, device=device)
   h.escape_step = wp.full(nworld, INT_MAX, dtype=int, device=device)
+  h.speed_step = wp.full(nworld, INT_MAX, dtype=int, device=device)
   h.step = wp.zeros(nworld, dtype=int, device=device)
   return h
 

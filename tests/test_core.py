@@ -236,3 +236,46 @@ def test_views_refuse_an_unknown_backend():
   sim = mjsponge.load(_scene(), device="cpu")
   with pytest.raises(ValueError, match="backend must be one of"):
     sim.sponges["sponge"].positions(backend="jax")
+
+
+# -- divergence, per world ----------------------------------------------------------------------
+
+PRESS = """
+<mujoco>
+  <extension><plugin plugin="mjsponge.sponge"/></extension>
+  <option timestep="0.002"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="0.5 0.5 0.01"/>
+    <body name="plate" mocap="true" pos="0 0 0.2"><geom name="plate" type="box" size="0.03 0.03 0.01"/></body>
+    <body name="sponge" pos="0 0 0.0201">
+      <plugin plugin="mjsponge.sponge"><config key="size" value="0.02 0.02 0.02"/><config key="spacing" value="0.01"/></plugin>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+def test_a_sponge_deforming_faster_than_the_scene_explains_is_reported_per_world():
+  sim = mjsponge.load(PRESS, nworld=3, device="cpu")
+  view = sim.sponges["sponge"]
+  sim.step(1)
+  np.testing.assert_array_equal(sim.diverged(), [False, False, False])
+  # world 0 is thrown sideways at 10 m/s, faster than anything in the scene explains, but as a
+  # rigid body: no alarm. World 2's nodes scatter at 40 m/s about the rigid motion, as a blown
+  # up lattice leaves them (a mocap plate teleported 1 cm into this sponge shoves its nodes at
+  # only 1 m/s: measured, and rightly not an alarm)
+  v = np.zeros((3, view.count, 3))
+  v[0, :, 0] = 10.0
+  rng = np.random.default_rng(0)
+  v[2] = rng.normal(size=(view.count, 3))
+  v[2] *= 40.0 / np.linalg.norm(v[2], axis=1, keepdims=True)
+  view.set_velocities(v)
+  np.testing.assert_array_equal(sim.diverged(), [False, False, True])
+  fast = sim.speed_check.deform.numpy()[:, 0]
+  bound = mjsponge.divergence.bound(sim.speed_check)[:, 0]
+  assert fast[2] > bound[2] and fast[0] < 0.05 * bound[0], (fast, bound)
+  with pytest.raises(mjsponge.SimulationDiverged, match=r"world 2: sponge 'sponge' was blown apart: its nodes deform at"):
+    sim.check()
+  sim.reset(np.array([False, False, True]))  # only the world that blew up
+  np.testing.assert_array_equal(sim.diverged(), [False, False, False])
+  sim.step(1)
+  sim.check()

@@ -8,6 +8,7 @@ import pytest
 
 import mjsponge
 from mjsponge import geometry
+from mjsponge.loading.blocks import MAX_STRETCH, fluid_lattice
 
 import scenes
 
@@ -119,6 +120,70 @@ def test_sloshing_stays_out_of_walls():
   assert sim.time == pytest.approx(1.0, abs=1e-3)
   assert f.positions().shape[1] == n0
   assert worst > -0.5 * dx, f"a particle was {-worst * 1e3:.2f} mm inside a wall"
+
+
+# -- a block of any size starts calm ------------------------------------------------------------
+
+
+@pytest.mark.parametrize("size, spacing, quat", [
+  ((0.02, 0.02, 0.015), 0.004, None),    # whole spacings: the plain grid
+  ((0.02, 0.02, 0.0151), 0.004, None),   # 7.55 layers (round() gave 8, sticking out of the box)
+  ((0.021, 0.019, 0.015), 0.004, None),  # 10.5 x 9.5 across, 7.5 up
+  ((0.021, 0.015, 0.019), 0.004, (0.70710678, 0.70710678, 0.0, 0.0)),  # turned: the block's y is down
+  ((0.0061, 0.05, 0.05), 0.0035719, None),  # the dam break's slab, 3.4 across
+])
+def test_block_lattice_fits_its_box(size, spacing, quat):
+  size = np.array(size)
+  xmat = np.eye(3)
+  if quat is not None:
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, np.array(quat))
+    xmat = m.reshape(3, 3)
+  up = np.array([0.0, 0.0, 1.0])
+  counts, pitch, shift = fluid_lattice(size, spacing, xmat, up)
+  axis = int(np.argmax(np.abs(xmat.T @ up)))
+  # every particle has its mass's volume, and lateral pitches are the spacing or at most MAX_STRETCH of it
+  assert np.prod(pitch) == pytest.approx(spacing**3, rel=1e-12)
+  lateral = np.delete(pitch, axis)
+  assert np.all(lateral >= spacing * (1 - 1e-12)) and np.all(lateral <= MAX_STRETCH * spacing)
+  # inside the box: the outer particles at least half a pitch (the wall model's rest distance,
+  # within the 1% slack) from every face, and none of the box left empty beyond a pitch
+  lo = -0.5 * counts * pitch + shift + 0.5 * pitch
+  hi = lo + (counts - 1) * pitch
+  assert np.all(lo - 0.5 * pitch >= -size - 0.01 * pitch) and np.all(hi + 0.5 * pitch <= size + 0.01 * pitch)
+  assert np.all(2 * size - counts * pitch < pitch)
+  # across gravity the box is filled where the stretch allows; along it, the lowest layer lies
+  # half a pitch above the floor
+  down = np.sign((xmat.T @ up)[axis])
+  floor = -down * size[axis]
+  lowest = lo[axis] if down > 0 else hi[axis]
+  assert abs(lowest - floor) == pytest.approx(0.5 * pitch[axis], rel=1e-9)
+  for i in range(3):
+    if i != axis and pitch[i] > spacing:
+      assert counts[i] * pitch[i] == pytest.approx(2 * size[i], rel=1e-12)
+  if np.allclose(2 * size / spacing, np.round(2 * size / spacing)):
+    np.testing.assert_array_equal(pitch, spacing)  # whole sizes keep the old grid exactly
+
+
+@pytest.mark.parametrize("hx, hy, depth", [(0.02, 0.02, 0.03), (0.02, 0.02, 0.04), (0.021, 0.019, 0.03)],
+                         ids=["3cm", "4cm", "3cm-10.5x9.5"])
+def test_a_still_pool_of_any_size_stays_still(hx, hy, depth):
+  # 4 mm spacing: 7.5 layers for 3 cm (round() used to make 8, starting 1 mm above the floor, and
+  # threw the pool out of its domain within 0.05 s), 10 for 4 cm; and 10.5 x 9.5 across
+  dx = 0.004
+  sim = mjsponge.load(scenes.tank(hx, hy, depth, dx, timestep=0.002), device="cpu")
+  f = sim.fluids["water"]
+  level = f.count * dx**3 / (4 * hx * hy)  # the pool's height at rest density
+  sim.step(100)  # 0.2 s
+  sim.check()  # nothing left the domain, no NaN
+  x, v = f.positions()[0], np.linalg.norm(f.velocities()[0], axis=1)
+  # measured (CPU): 0.16, 0.10 and 0.19 sqrt(g h) (single surface particles; rms 0.04-0.05);
+  # the old grid: 4.4 sqrt(g h) and more
+  assert v.max() < 0.3 * np.sqrt(G * level), f"max speed {v.max():.3f} m/s after 0.2 s (sqrt(g h) = {np.sqrt(G * level):.3f})"
+  inside = np.all(np.abs(x[:, :2]) <= [hx, hy], axis=1) & (x[:, 2] >= 0) & (x[:, 2] <= level + dx)
+  assert inside.all(), f"{(~inside).sum()} particles outside the pool's box"
+  surface = top_surface(x[:, 2], dx, fluid_lattice((hx, hy, depth / 2), dx, np.eye(3), (0, 0, 1))[0][2])
+  assert surface == pytest.approx(level, abs=0.25 * dx), f"free surface {surface * 1e3:.2f} mm, at rest {level * 1e3:.2f} mm"
 
 
 def test_two_worlds_match_each_alone():

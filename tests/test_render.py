@@ -216,9 +216,11 @@ def test_saturated_sponge_renders_darker(sponge_scene):
 
 def test_sponge_looks_porous(sponge_scene):
   sim, r, bare = sponge_scene
-  big = render.Renderer(sim, r.free_camera, 160, 120)
+  # at 320 x 240 a pore spans ~2.5 px; in smaller images pores finer than a pixel fade to their
+  # mean darkening (drawn, they would alias into speckle)
+  big = render.Renderer(sim, r.free_camera, 320, 240)
   img = big.render()[0]
-  mask = sponge_mask(img, render.Renderer(sim, r.free_camera, 160, 120, sponge=False).render()[0])
+  mask = sponge_mask(img, render.Renderer(sim, r.free_camera, 320, 240, sponge=False).render()[0])
   lum = img.astype(float).mean(-1)[mask]
   # yellow foam with dark pores: the sponge is yellow on the whole and its brightness is spread
   rgb = img[mask].astype(float).mean(0)
@@ -322,3 +324,130 @@ def test_render_command_writes_the_video(tmp_path, capsys):
   assert done.stdout.strip().endswith("(3, 24, 32, 3)"), done.stdout
   assert cli.main(args[:-1] + ["--camera", "nope", "--no-progress"]) == 2
   assert "no camera named 'nope'" in capsys.readouterr().err
+
+
+# -- looks: foam and spray --------------------------------------------------------------------------
+
+# A dry box sponge resting on a slab, lit as the other scenes; a lone water particle beside it.
+FOAM_SCENE = """<mujoco>
+  <extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
+  <worldbody>
+    <light pos="0 -0.4 0.6" dir="0 0.6 -1"/>
+    <geom name="base" type="box" pos="0 0 -0.005" size="0.1 0.1 0.005" rgba="0.4 0.4 0.45 1"/>
+    <body name="sponge" pos="0 0 0.02">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="0.04 0.03 0.02"/>
+        <config key="spacing" value="0.01"/>
+      </plugin>
+    </body>
+    <body name="drop" pos="0.07 -0.02 0.03">
+      <plugin plugin="mjsponge.fluid">
+        <config key="size" value="0.004 0.004 0.004"/>
+        <config key="spacing" value="0.008"/>
+      </plugin>
+    </body>
+  </worldbody>
+</mujoco>"""
+FOAM_HALF = np.array([0.04, 0.03, 0.02])
+FOAM_CENTRE = np.array([0.0, 0.0, 0.02])
+
+
+@pytest.fixture(scope="module")
+def foam():
+  return mjsponge.load(FOAM_SCENE, device="cpu")
+
+
+def face_pixels(r, axis, sign, shrink=0.8):
+  """(rows, cols) of the image box around one face of the foam box, shrunk by `shrink` within the face."""
+  half = FOAM_HALF * shrink
+  half[axis] = 0.0
+  centre = FOAM_CENTRE.copy()
+  centre[axis] += sign * FOAM_HALF[axis]
+  return box_pixels(r, centre, half, shrink=1.0)
+
+
+def patchiness(lum, block=4):
+  """RMS, relative to the mean, of block means of `lum` about their best-fitting plane: patches and
+  bands at the lattice's scale, with the lights' smooth falloff and the pores (finer) taken out."""
+  h, w = (lum.shape[0] // block) * block, (lum.shape[1] // block) * block
+  m = lum[:h, :w].reshape(h // block, block, w // block, block).mean((1, 3))
+  ys, xs = np.mgrid[0 : m.shape[0], 0 : m.shape[1]]
+  a = np.stack([np.ones(m.size), xs.ravel(), ys.ravel()], 1)
+  coef = np.linalg.lstsq(a, m.ravel(), rcond=None)[0]
+  return np.sqrt(np.mean((m.ravel() - a @ coef) ** 2)) / m.mean()
+
+
+def test_flat_sponge_faces_are_evenly_lit(foam):
+  # the lattice's boundary is an egg crate (cell-centre nodes half a spacing in): drawn as it is,
+  # the faces show rows of highlights and dark patches a spacing apart
+  r = render.Renderer(foam, free_camera(FOAM_CENTRE, 0.22, 90.0, -35.0), 160, 120, water=False)
+  lum = r.render()[0].astype(float).mean(-1)
+  for axis, sign in ((2, 1), (1, -1)):  # the top face, the front face
+    rows, cols = face_pixels(r, axis, sign)
+    assert patchiness(lum[rows, cols]) < 0.05, (axis, patchiness(lum[rows, cols]))
+
+
+def pixels_per_metre(r, point):
+  """Image scale at a point, px/m, from two points 1 cm apart across the view."""
+  p = r.project([point, np.asarray(point) + [0.01, 0.0, 0.0]])
+  return abs(p[1, 0] - p[0, 0]) / 0.01
+
+
+def edge_residual(mask, top: bool):
+  """Largest distance, px, of the silhouette's top (bottom) edge from the straight line fitted to
+  it, over the middle half of the sponge's columns (away from the corners)."""
+  cols = np.nonzero(mask.any(0))[0]
+  lo, hi = cols.min(), cols.max()
+  sel = np.arange(lo + int(0.25 * (hi - lo)), hi - int(0.25 * (hi - lo)) + 1)
+  rows = np.array([np.nonzero(mask[:, c])[0][0 if top else -1] for c in sel], dtype=float)
+  fit = np.polyval(np.polyfit(sel, rows, 1), sel)
+  return np.abs(rows - fit).max()
+
+
+def test_box_sponge_has_straight_edges(foam):
+  # seen from above, a box's silhouette is its back top edge and its front bottom edge, straight
+  # lines; the lattice's boundary zigzags by half a spacing (8 px here) between the nodes on them
+  cam = free_camera(FOAM_CENTRE, 0.2, 90.0, -30.0)
+  r = render.Renderer(foam, cam, 320, 240, water=False)
+  bare = render.Renderer(foam, cam, 320, 240, water=False, sponge=False)
+  mask = sponge_mask(r.render()[0], bare.render()[0])
+  scale = pixels_per_metre(r, FOAM_CENTRE - [0.0, FOAM_HALF[1], FOAM_HALF[2]])  # at the front bottom edge
+  assert 0.005 * scale > 3  # half a spacing is several pixels
+  assert edge_residual(mask, top=True) < 0.75
+  assert edge_residual(mask, top=False) < 0.75
+  # and the box drawn has the size asked for, within a fifth of a spacing (and a pixel), across
+  # the middle of its front face (the lattice lacks the box's corner nodes: its corners are cut
+  # by a spacing, which the drawing keeps)
+  middle = FOAM_CENTRE - [0.0, FOAM_HALF[1], 0.0]
+  width = mask[int(round(r.project([middle])[0, 1]))].sum() / pixels_per_metre(r, middle)
+  assert abs(width - 2 * FOAM_HALF[0]) < 0.2 * 0.01 + 1.0 / scale, width
+
+
+@pytest.mark.parametrize("saturation", [0.0, 1.0])
+def test_sponge_has_no_white_highlight(foam, saturation):
+  # head-on, the headlight's mirror reflection lies on the face: foam is matte, and wet foam only
+  # takes a faint sheen; a white highlight shows as the blue channel rising towards red
+  r = render.Renderer(foam, free_camera(FOAM_CENTRE, 0.2, 90.0, 0.0), 160, 120, water=False)
+  s = foam.sponges["sponge"].saturation(backend="warp")
+  s.fill_(saturation)
+  try:
+    img = r.render()[0].astype(float)
+  finally:
+    s.zero_()
+  rows, cols = face_pixels(r, 1, -1)
+  face = img[rows, cols].reshape(-1, 3)
+  ratio = face[:, 2] / np.maximum(face[:, 0], 1.0)
+  assert np.percentile(ratio, 99) < 1.25 * np.median(ratio), (np.percentile(ratio, 99), np.median(ratio))
+  assert np.median(face[:, 0]) > np.median(face[:, 2]) + 40  # still yellow
+
+
+def test_lone_water_particle_is_a_drop_of_its_volume(foam):
+  # a single particle's field barely reaches the surface level: unweighted it shows as a speck
+  assert foam.water_model.n == 1
+  cam = free_camera((0.07, -0.02, 0.03), 0.12, 90.0, 0.0)
+  r = render.Renderer(foam, cam, 160, 120, sponge=False)
+  dry = render.Renderer(foam, cam, 160, 120, sponge=False, water=False)
+  drawn = (np.abs(r.render()[0].astype(int) - dry.render()[0]).sum(-1) > 6).sum()
+  radius = (3.0 / (4.0 * math.pi)) ** (1.0 / 3.0) * 0.008  # the sphere of the particle's volume
+  disc = math.pi * (radius * pixels_per_metre(r, (0.07, -0.02, 0.03))) ** 2
+  assert 0.6 * disc < drawn < 1.4 * disc, (drawn, disc)

@@ -138,7 +138,9 @@ def test_free_sponge_energy_and_momentum(free_sponge):
   m = node_masses(sim)
   x, v = stretched_spinning_start(sim)
   p0, L0 = momenta(m, x, v)
-  e0 = elastic_energy(sim, x) + 0.5 * (m * (v**2).sum(1)).sum()
+  _, L0c = momenta(m, x, v, about_centre=True)
+  e_el0 = elastic_energy(sim, x)
+  e0 = e_el0 + 0.5 * (m * (v**2).sum(1)).sum()
   energies = []
   for _ in range(20):
     sim.step(5)
@@ -146,9 +148,17 @@ def test_free_sponge_energy_and_momentum(free_sponge):
     energies.append(elastic_energy(sim, x) + 0.5 * (m * (v**2).sum(1)).sum())
   p1, L1 = momenta(m, x, v)
   assert max(energies) <= 1.01 * e0, f"energy grew from {e0:.3e} to {max(energies):.3e}"
-  assert energies[-1] < e0, "the deformation never relaxed"
   np.testing.assert_allclose(p1, p0, atol=1e-2 * np.linalg.norm(p0))
   np.testing.assert_allclose(L1, L0, atol=1e-2 * np.linalg.norm(L0))
+  # the stretch relaxed: the shape is back at rest (elastic energy under 0.1% of the start's; it
+  # falls to ~1e-7 of it within 0.02 s), and what is left moves rigidly: the energy of the drift
+  # and of the spin that carries the kept angular momentum with the rest shape's inertia
+  assert elastic_energy(sim, x) < 1e-3 * e_el0, f"elastic energy {elastic_energy(sim, x):.3e} J of {e_el0:.3e} J left"
+  rest = view.rest_positions()[0]
+  r = rest - (m[:, None] * rest).sum(0) / m.sum()
+  inertia = (m * (r**2).sum(1)).sum() * np.eye(3) - (m[:, None, None] * r[:, :, None] * r[:, None, :]).sum(0)
+  rigid = 0.5 * p0 @ p0 / m.sum() + 0.5 * L0c @ np.linalg.solve(inertia, L0c)
+  assert energies[-1] == pytest.approx(rigid, rel=0.02), f"energy {energies[-1]:.4e} J, rigid motion {rigid:.4e} J"
 
 
 def test_damping_keeps_the_spin_and_damps_the_deformation():

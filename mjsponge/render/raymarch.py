@@ -32,8 +32,11 @@ class Particles:
   near: wp.array(dtype=wp.uint8)  # 1 where the cell or one of its neighbours holds a particle
   lo: wp.array(dtype=wp.vec3)  # (nworld,) particle bounds, padded by h
   hi: wp.array(dtype=wp.vec3)
+  w: wp.array(dtype=float)  # weight of each particle in the field, in x's order (1 in the bulk)
   h: float  # kernel support radius, m
   volume: float  # m / rho0, m^3
+  spray_weight: float  # weight of a particle with no neighbour: its drop holds its own volume
+  spray_count: float  # neighbours within h below which a particle counts as spray (weight > 1)
 
 
 # a direction with no special relation to lattice or box faces, for the inside test
@@ -99,6 +102,42 @@ def gather_mark(
     near_out[neighbour_cell(grid, nb, q)] = wp.uint8(1)
 
 
+@wp.kernel
+def spray_weights(
+  grid: Grid,
+  n: int,
+  hidden_key: int,
+  keys_in: wp.array(dtype=int),
+  perm_in: wp.array(dtype=int),
+  fluid: Particles,
+  w_out: wp.array(dtype=float),
+):
+  """Field weights: 1 in the bulk, rising to `spray_weight` for a particle alone in its kernel.
+
+  Alone, a particle's field peaks at V W(0) (0.32 for a support of two spacings), barely over
+  the surface level: spray would show as specks, or not at all. Weighted, a lone particle is a
+  drop of about its own volume; a particle among `spray_count` or more neighbours (a surface
+  layer has about half the bulk's ~30) keeps weight 1, so the bulk's surface does not move.
+  """
+  i = wp.tid()
+  if keys_in[i] == hidden_key:
+    w_out[i] = 0.0
+    return
+  worldid = perm_in[i] // n
+  p = fluid.x[i]
+  h2 = fluid.h * fluid.h
+  count = float(0.0)
+  nb = neighbourhood(grid, worldid, p, 1)
+  for q in range(nb.count):
+    cell = neighbour_cell(grid, nb, q)
+    for j in range(fluid.cell_start[cell], fluid.cell_end[cell]):
+      r = p - fluid.x[j]
+      if j != i and wp.dot(r, r) < h2:
+        count += 1.0
+  lone = wp.clamp(1.0 - count / fluid.spray_count, 0.0, 1.0)
+  w_out[i] = 1.0 + (fluid.spray_weight - 1.0) * lone
+
+
 @wp.func
 def density(f: Particles, worldid: int, p: wp.vec3):
   """(phi, grad phi) at p."""
@@ -115,9 +154,10 @@ def density(f: Particles, worldid: int, p: wp.vec3):
       d2 = wp.dot(r, r)
       if d2 < h2:
         d = wp.sqrt(d2)
-        phi += cubic_w(d, h)
+        wj = f.w[j]
+        phi += wj * cubic_w(d, h)
         if d > 1.0e-9:
-          grad += r * (cubic_dw(d, h) / d)
+          grad += r * (wj * cubic_dw(d, h) / d)
   return phi * f.volume, grad * f.volume
 
 

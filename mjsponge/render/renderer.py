@@ -4,10 +4,13 @@ One frame, for one camera in all worlds at once:
 1. solids: MuJoCo Warp's batched ray tracer renders the MJCF scene (geoms, materials, lights)
    into colour and depth; see-through geoms (alpha < 1) get a pass of their own, laid over the
    composite at the end;
-2. sponge: the lattice's outer triangles, a grouped Warp mesh over all worlds refitted in place on
-   the solver's node array, are ray-cast against the solid depth and shaded as foam (pores in the
-   rest frame, darker where saturated);
-3. water: the SPH density field is ray-marched up to that depth (`raymarch.py`);
+2. sponge: the lattice's outer triangles, a grouped Warp mesh over all worlds refitted each frame
+   on a copy of the solver's nodes moved out to the lattice's envelope (flat faces, straight
+   edges: `envelope_offsets`), are ray-cast against the solid depth and shaded as matte foam:
+   wrapped diffuse, pores in the rest frame (faded to their mean where a pixel spans a pore),
+   corner normals split at creases, darker with a faint sheen where saturated;
+3. water: the SPH density field is ray-marched up to that depth (`raymarch.py`); particles with
+   few neighbours weigh more in the field, so spray shows as drops of its own volume;
 4. the result is clamped into uint8 (nworld, height, width, 3).
 
 The camera is a named (or numbered) MJCF camera, or a free camera (`mujoco.MjvCamera`: lookat,
@@ -48,19 +51,25 @@ class Style:
   sky_zenith: tuple = (0.50, 0.64, 0.82)
   sky_horizon: tuple = (0.86, 0.89, 0.93)
   sky_ground: tuple = (0.36, 0.36, 0.38)
-  sponge_color: tuple = (0.97, 0.80, 0.22)  # dry foam
-  sponge_wet: tuple = (0.42, 0.36, 0.26)  # colour factor at full saturation
-  pore_size: float = 0.003  # m, in the sponge's rest frame
+  sponge_color: tuple = (0.98, 0.85, 0.38)  # dry foam
+  sponge_wet: tuple = (0.72, 0.62, 0.40)  # colour factor at full saturation: darker, more saturated
+  sponge_scatter: tuple = (1.0, 0.75, 0.45)  # colour factor of light that crossed foam (wrap, pores)
+  sponge_wrap: float = 0.5  # light wraps past the terminator down to n.l = -wrap
+  sponge_gloss: float = 0.15  # specular weight of a saturated sponge's wet struts; dry foam has none
+  pore_size: float = 0.0022  # m, mean pore spacing in the sponge's rest frame
   water_ior: float = 1.33
   water_absorption: tuple = (16.0, 6.0, 3.0)  # 1/m per channel: 5 cm of water keeps 45/74/86 %
   water_color: tuple = (0.02, 0.16, 0.26)  # what deep water scatters back
   water_iso: float = 0.3  # surface level of the normalised density (1 in the bulk); low enough for thin sheets
   water_step: float = 0.2  # march step in SPH support radii
+  spray_neighbours: float = 8.0  # particles with fewer neighbours within h are drawn as drops
 
   def look(self) -> shading.Look:
     lk = shading.Look()
     lk.sky_zenith, lk.sky_horizon, lk.sky_ground = (wp.vec3(*c) for c in (self.sky_zenith, self.sky_horizon, self.sky_ground))
     lk.sponge_color, lk.sponge_wet = wp.vec3(*self.sponge_color), wp.vec3(*self.sponge_wet)
+    lk.sponge_scatter, lk.sponge_wrap = wp.vec3(*self.sponge_scatter), float(self.sponge_wrap)
+    lk.sponge_gloss = float(self.sponge_gloss)
     lk.pore_size = float(self.pore_size)
     lk.water_ior = float(self.water_ior)
     lk.water_absorption, lk.water_color = wp.vec3(*self.water_absorption), wp.vec3(*self.water_color)
@@ -152,6 +161,14 @@ def default_camera(sim, fovy: float = DEFAULT_FOVY) -> mujoco.MjvCamera:
   return cam
 
 
+def _cubic_w(r: float, h: float) -> float:
+  """The SPH cubic kernel (`water.sph.cubic_w`) on the host."""
+  q, s = r / h, 8.0 / (math.pi * h**3)
+  if q <= 0.5:
+    return s * (6.0 * q**3 - 6.0 * q**2 + 1.0)
+  return 2.0 * s * (1.0 - q) ** 3 if q <= 1.0 else 0.0
+
+
 def _camera_names(mjm) -> list:
   return [mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_CAMERA, i) or f"#{i}" for i in range(mjm.ncam)]
 
@@ -241,6 +258,60 @@ def _pixel_alpha(
   alpha_out[worldid, pix] = a
 
 
+CREASE_COS = math.cos(math.radians(40.0))  # faces meeting at more than this angle shade apart
+
+
+def corner_groups(x: np.ndarray, tri: np.ndarray) -> tuple:
+  """CSR (offsets (3 ntri + 1,), triangles) of the faces whose normals each triangle corner sums:
+  those around the corner's node within 40 degrees of the corner's own face (at positions x)."""
+  fn = np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
+  area = np.linalg.norm(fn, axis=1)
+  unit = fn / np.maximum(area, 1e-30)[:, None]
+  degenerate = area < 1e-6 * np.median(area)
+  around = [[] for _ in range(int(tri.max()) + 1)]
+  for t, (a, b, c) in enumerate(tri):
+    around[a].append(t)
+    around[b].append(t)
+    around[c].append(t)
+  offsets, tris = [0], []
+  for t in range(len(tri)):
+    for k in range(3):
+      fan = np.asarray(around[tri[t, k]])
+      keep = fan if degenerate[t] else fan[(unit[fan] @ unit[t] > CREASE_COS) | degenerate[fan]]
+      tris.extend(keep.tolist())
+      offsets.append(len(tris))
+  return np.asarray(offsets, dtype=np.int32), np.asarray(tris, dtype=np.int32)
+
+
+def vertex_normals(x: np.ndarray, tri: np.ndarray) -> np.ndarray:
+  """Unit area-weighted normals of a triangle mesh's nodes, (len(x), 3)."""
+  fn = np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
+  n = np.zeros_like(x)
+  for k in range(3):
+    np.add.at(n, tri[:, k], fn)
+  return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+
+
+def envelope_offsets(rest: np.ndarray, tri: np.ndarray, spacing: np.ndarray) -> tuple:
+  """(surface nodes, offsets in m) that move a lattice's boundary out to its envelope.
+
+  Each surface node goes out along its (area-weighted) normal to the tangent plane through its
+  most outward surface neighbour: the recessed cell-centre nodes of a flat face rise into the
+  plane of the face's corner nodes (half a spacing), those along an edge onto the edge's line
+  (0.71 spacing); nodes of a curved face, whose neighbours fall away, stay where they are. A move
+  is at most 0.9 of the node's spacing (`spacing`, per node): the drawn surface keeps within a
+  spacing of the simulated nodes, and, at rest, covers the shape that was asked for.
+  """
+  nodes = np.unique(tri)
+  normal = vertex_normals(rest, tri)
+  edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+  edges = np.concatenate([edges, edges[:, ::-1]])
+  rise = np.einsum("ij,ij->i", rest[edges[:, 1]] - rest[edges[:, 0]], normal[edges[:, 0]])
+  top = np.zeros(len(rest))
+  np.maximum.at(top, edges[:, 0], rise)
+  return nodes, np.minimum(top, 0.9 * spacing)[nodes]
+
+
 class Renderer:
   """Renders one camera of every world of a Simulation into (nworld, height, width, 3) uint8.
 
@@ -250,15 +321,16 @@ class Renderer:
       camera, else `default_camera(sim)`).
     width, height: image size in pixels.
     water, sponge: draw the fluid / the sponges (False leaves them out: for comparisons, or speed).
-    smooth: Taubin smoothing iterations of the sponge's surface as drawn (0: the lattice's own
-      saw-toothed faces); the simulated nodes are untouched.
+    smooth: Taubin smoothing iterations of the sponge's surface as drawn, after its nodes are
+      moved out to the lattice's envelope (`envelope_offsets`; that alone gives flat faces and
+      straight edges at rest); the simulated nodes are untouched.
     hide_pore_water: water inside a sponge shows only as the sponge's darkening (False: its
       particles are drawn as water too, as a film around a wet sponge).
     style: colours and optical constants (`Style`).
   """
 
   def __init__(self, sim, camera=None, width: int = 640, height: int = 480, *, water: bool = True,
-               sponge: bool = True, smooth: int = 3, hide_pore_water: bool = True, style: Optional[Style] = None):
+               sponge: bool = True, smooth: int = 0, hide_pore_water: bool = True, style: Optional[Style] = None):
     self.width, self.height = _check_size("width", width), _check_size("height", height)
     self.sim = sim
     self.device = sim.device
@@ -377,6 +449,19 @@ class Renderer:
     nodes, degree = np.unique(edges, return_counts=True)
     self._edges = wp.array(edges.astype(np.int32), dtype=wp.vec2i)
     self._surf_nodes = wp.array(nodes.astype(np.int32), dtype=int)
+    spacing = np.concatenate([np.full(b.lattice.nnode, b.lattice.spacing) for b in s.blocks])
+    env_nodes, offsets = envelope_offsets(s.rest, tri, spacing)
+    assert np.array_equal(env_nodes, nodes)
+    self._offsets = wp.array(offsets.astype(np.float32), dtype=float)
+    rest_drawn = s.rest.copy()
+    rest_drawn[nodes] += vertex_normals(s.rest, tri)[nodes] * offsets[:, None]
+    c_off, c_tris = corner_groups(rest_drawn, tri)
+    self._corner_offsets = wp.array(c_off, dtype=int)
+    self._corner_tris = wp.array(c_tris, dtype=int)
+    self._corner_normals = wp.zeros(self.nworld * 3 * ntri, dtype=wp.vec3)
+    self._rise = wp.zeros(self.nworld * s.nnode, dtype=float)
+    self._sat_sum = wp.zeros(self.nworld * s.nnode, dtype=float)
+    self._sat_count = wp.zeros(self.nworld * s.nnode, dtype=float)
     self._inv_degree = wp.array((1.0 / degree).astype(np.float32), dtype=float)
     self._edge_sum = wp.zeros(self.nworld * s.nnode, dtype=wp.vec3)
     # the mesh is refitted each frame on a smoothed copy of the solver's nodes
@@ -414,6 +499,11 @@ class Renderer:
     p.hi = wp.zeros(self.nworld, dtype=wp.vec3)
     p.h = float(m.params.h)
     p.volume = float(m.spacing**3)  # mass / rho0
+    p.w = wp.zeros(N, dtype=float)
+    # a lone particle: a drop of its own volume, radius r, where its field crosses the surface level
+    r = (3.0 / (4.0 * math.pi)) ** (1.0 / 3.0) * m.spacing
+    p.spray_weight = max(float(self.style.water_iso / (p.volume * _cubic_w(r, p.h))), 1.0)
+    p.spray_count = float(self.style.spray_neighbours)
     self._particles = p
     self._hidden_key = ncell
     self._cells = CellSort(m.grid, self.nworld, m.n, self.device, extra_cells=1)
@@ -441,6 +531,8 @@ class Renderer:
     p.near.zero_()
     wp.launch(raymarch.gather_mark, dim=m.n * self.nworld, inputs=[m.grid, m.n, self._hidden_key, c.keys, c.values, x],
               outputs=[p.x, p.near])
+    wp.launch(raymarch.spray_weights, dim=m.n * self.nworld, inputs=[m.grid, m.n, self._hidden_key, c.keys, c.values, p],
+              outputs=[p.w])
 
   def render_device(self) -> wp.array:
     """Renders the current state; returns the device image (nworld, height, width, 3) uint8.
@@ -496,6 +588,14 @@ class Renderer:
       if self.sponge:
         s, ss = sim.sponge_model, sim.sponge_state
         wp.copy(self._x, ss.x)
+        # out to the envelope along the lattice surface's own normals, then the drawn normals
+        self._normals.zero_()
+        wp.launch(shading.vertex_normals, dim=(nw, len(self._tri)), inputs=[s.nnode, self._tri, ss.x], outputs=[self._normals])
+        self._rise.fill_(-shading.FAR)
+        wp.launch(shading.envelope_rise, dim=(nw, self._edges.shape[0]), inputs=[s.nnode, self._edges, self._normals, ss.x],
+                  outputs=[self._rise])
+        wp.launch(shading.inflate_surface, dim=(nw, self._surf_nodes.shape[0]),
+                  inputs=[s.nnode, self._surf_nodes, self._offsets, self._normals, self._rise], outputs=[self._x])
         for _ in range(self.smooth):
           for factor in TAUBIN:
             self._edge_sum.zero_()
@@ -505,13 +605,20 @@ class Renderer:
                       inputs=[s.nnode, self._surf_nodes, self._inv_degree, factor, self._edge_sum], outputs=[self._x])
         wp.launch(shading.surface_saturation, dim=(nw, s.nnode),
                   inputs=[s.nnode, self._nbr_offsets, self._nbrs, ss.saturation], outputs=[self._saturation])
-        self._normals.zero_()
-        wp.launch(shading.vertex_normals, dim=(nw, len(self._tri)), inputs=[s.nnode, self._tri, self._x], outputs=[self._normals])
+        self._sat_sum.zero_()
+        self._sat_count.zero_()
+        wp.launch(shading.smooth_saturation, dim=(nw, self._edges.shape[0]), inputs=[s.nnode, self._edges, self._saturation],
+                  outputs=[self._sat_sum, self._sat_count])
+        wp.launch(shading.blend_saturation, dim=nw * s.nnode, inputs=[self._sat_sum, self._sat_count], outputs=[self._saturation])
+        ntri = len(self._tri)
+        wp.launch(shading.corner_normals, dim=(nw, 3 * ntri),
+                  inputs=[ntri, self._tri, s.nnode, self._corner_offsets, self._corner_tris, self._x],
+                  outputs=[self._corner_normals])
         self._mesh.refit()
         wp.launch(
           shading.shade_sponge, dim=dim,
           inputs=[s.nnode, self._mesh.id, self._tri_global, self._rest, self._look, self._view, self._lights,
-                  self._normals, self._saturation],
+                  self._corner_normals, self._saturation],
           outputs=[self._color, self._dist],
         )
       color, dist = self._color, self._dist

@@ -51,6 +51,9 @@ class Look:
   sky_ground: wp.vec3
   sponge_color: wp.vec3  # dry foam albedo
   sponge_wet: wp.vec3  # albedo factor at full saturation
+  sponge_scatter: wp.vec3  # tint of the light that wraps past the terminator (subsurface)
+  sponge_wrap: float  # how far past the terminator light wraps, in units of n.l
+  sponge_gloss: float  # specular weight of a saturated sponge's struts (0 when dry)
   pore_size: float  # m, mean pore spacing in the sponge's rest frame
   water_ior: float
   water_absorption: wp.vec3  # 1/m, per colour channel
@@ -99,48 +102,6 @@ def sample_image(img: wp.array2d(dtype=wp.vec3), worldid: int, width: int, heigh
   top = img[worldid, y0 * width + x0] * (1.0 - fx) + img[worldid, y0 * width + x1] * fx
   bot = img[worldid, y1 * width + x0] * (1.0 - fx) + img[worldid, y1 * width + x1] * fx
   return top * (1.0 - fy) + bot * fy
-
-
-@wp.func
-def shade(
-  lights: Lights,
-  worldid: int,
-  cam_back: wp.vec3,
-  p: wp.vec3,
-  n: wp.vec3,
-  view_dir: wp.vec3,
-  albedo: wp.vec3,
-  spec: float,
-  shininess: float,
-):
-  """Phong lighting as MuJoCo Warp's renderer does it (no shadows), so composited surfaces match."""
-  out = wp.cw_mul(albedo, lights.ambient)
-  for li in range(lights.count):
-    if lights.active[li] == 0:
-      continue
-    ld = lights.dir[worldid, li]
-    to_light = -ld
-    atten = float(1.0)
-    if lights.kind[li] != 1:
-      to_light = wp.normalize(lights.pos[worldid, li] - p)
-      if lights.kind[li] == 0:
-        c = wp.dot(-to_light, ld)
-        if c < lights.cos_cutoff[li]:
-          continue
-        atten = wp.pow(wp.max(c, 0.0), lights.exponent[li])
-    ndl = wp.dot(n, to_light)
-    if ndl <= 0.0:
-      continue
-    out += wp.cw_mul(albedo, lights.diffuse[li]) * (ndl * atten)
-    hv = wp.normalize(to_light - view_dir)
-    out += lights.specular[li] * (spec * atten * wp.pow(wp.max(wp.dot(n, hv), 0.0), shininess))
-  # the headlight shines along the view axis
-  ndh = wp.dot(n, cam_back)
-  if ndh > 0.0:
-    out += wp.cw_mul(albedo, lights.head_diffuse) * ndh
-    hv = wp.normalize(cam_back - view_dir)
-    out += lights.head_specular * (spec * wp.pow(wp.max(wp.dot(n, hv), 0.0), shininess))
-  return out
 
 
 # -- solids (MuJoCo Warp's output) ----------------------------------------------------------------
@@ -306,12 +267,120 @@ def _hash3(c: wp.vec3i):
   return wp.vec3(wp.randf(s), wp.randf(s), wp.randf(s))
 
 
+@wp.kernel
+def envelope_rise(
+  nnode: int,
+  edges: wp.array(dtype=wp.vec2i),  # (nedge,) surface edges within one world
+  normal_in: wp.array(dtype=wp.vec3),  # area-weighted normals of the lattice surface
+  x_in: wp.array(dtype=wp.vec3),
+  rise_out: wp.array(dtype=float),  # zeroed: the most any neighbour stands out over the node, m
+):
+  worldid, e = wp.tid()
+  base = worldid * nnode
+  ab = edges[e]
+  a = base + ab[0]
+  b = base + ab[1]
+  na = normal_in[a]
+  nb = normal_in[b]
+  la = wp.length(na)
+  lb = wp.length(nb)
+  if la > 0.0:
+    wp.atomic_max(rise_out, a, wp.dot(x_in[b] - x_in[a], na) / la)
+  if lb > 0.0:
+    wp.atomic_max(rise_out, b, wp.dot(x_in[a] - x_in[b], nb) / lb)
+
+
+@wp.kernel
+def inflate_surface(
+  nnode: int,
+  nodes: wp.array(dtype=int),  # (nsurf,) surface nodes within one world
+  offset: wp.array(dtype=float),  # (nsurf,) m, the most a node moves (its rise at rest)
+  normal_in: wp.array(dtype=wp.vec3),  # area-weighted normals of the lattice surface
+  rise_in: wp.array(dtype=float),  # (`envelope_rise`) this frame's rise of each node
+  x: wp.array(dtype=wp.vec3),
+):
+  """Moves each surface node out to the envelope of its neighbours (see `envelope_offsets`).
+
+  The boundary of a trimmed BCC lattice is an egg crate: corner (A) nodes on a flat face, the
+  cell-centre (B) nodes between them half a spacing inside. Drawn as it is, a box shows a dimpled
+  face whose normals swing by 45 degrees every half spacing (rows of highlights, dark patches)
+  and a zigzag silhouette along every edge; smoothing it shrinks the box instead. The move is
+  this frame's rise, capped by the rest one: a face pressed flat by a plate is not pushed
+  through it, and no node goes further than it did at rest.
+  """
+  worldid, k = wp.tid()
+  i = worldid * nnode + nodes[k]
+  n = normal_in[i]
+  ln = wp.length(n)
+  if ln > 0.0:
+    x[i] = x[i] + n * (wp.clamp(rise_in[i], 0.0, offset[k]) / ln)
+
+
+@wp.kernel
+def corner_normals(
+  # Model:
+  ntri: int,
+  tri: wp.array(dtype=wp.vec3i),  # (ntri,) node indices within one world
+  nnode: int,
+  offsets: wp.array(dtype=int),  # (3 ntri + 1,) CSR rows: the triangles each corner's normal sums
+  tris: wp.array(dtype=int),
+  # In:
+  x: wp.array(dtype=wp.vec3),
+  # Out:
+  normal_out: wp.array(dtype=wp.vec3),  # (nworld * 3 ntri,) at 3 f + k for corner k of face f
+):
+  """Area-weighted normals per triangle corner, over the corner's smoothing group: the faces
+  around its node that meet the corner's face at a shallow angle (at rest). A box's faces shade
+  flat up to its edges; summed across an edge, the normals of the nodes along it would differ
+  (their fans do) and the edge would show as a row of bright and dark spots."""
+  worldid, c = wp.tid()
+  base = worldid * nnode
+  n = wp.vec3(0.0)
+  for j in range(offsets[c], offsets[c + 1]):
+    t = tri[tris[j]]
+    a = x[base + t[0]]
+    n += wp.cross(x[base + t[1]] - a, x[base + t[2]] - a)
+  normal_out[worldid * 3 * ntri + c] = n
+
+
+@wp.kernel
+def smooth_saturation(
+  nnode: int,
+  edges: wp.array(dtype=wp.vec2i),  # (nedge,) surface edges within one world
+  saturation_in: wp.array(dtype=float),
+  sum_out: wp.array(dtype=float),
+  count_out: wp.array(dtype=float),
+):
+  """Neighbour sums of the drawn saturation along the surface's edges (see `blend_saturation`)."""
+  worldid, e = wp.tid()
+  base = worldid * nnode
+  ab = edges[e]
+  wp.atomic_add(sum_out, base + ab[0], saturation_in[base + ab[1]])
+  wp.atomic_add(sum_out, base + ab[1], saturation_in[base + ab[0]])
+  wp.atomic_add(count_out, base + ab[0], 1.0)
+  wp.atomic_add(count_out, base + ab[1], 1.0)
+
+
+@wp.kernel
+def blend_saturation(
+  sum_in: wp.array(dtype=float),
+  count_in: wp.array(dtype=float),
+  saturation: wp.array(dtype=float),
+):
+  """Half the node's own saturation, half its surface neighbours' mean: the per-node estimate
+  scatters by ~10% between corner and centre nodes, which shows as blotches on a wet face."""
+  i = wp.tid()
+  c = count_in[i]
+  if c > 0.0:
+    saturation[i] = 0.5 * saturation[i] + 0.5 * sum_in[i] / c
+
+
 @wp.func
 def _pores(p: wp.vec3):
   """Open-cell foam in units of the pore spacing: (pore mask 0..1, direction into the nearest pore).
 
   A Worley pattern: one jittered pore centre per unit cell, each with its own radius; the mask
-  is 1 inside a pore, with a soft rim.
+  is 1 inside a pore, with a soft rim. Cost: 27 cells per call, whatever the scene.
   """
   cell = wp.vec3i(int(wp.floor(p[0])), int(wp.floor(p[1])), int(wp.floor(p[2])))
   best = float(1.0e9)
@@ -324,15 +393,80 @@ def _pores(p: wp.vec3):
         r = _hash3(c)
         centre = wp.vec3(float(c[0]) + r[0], float(c[1]) + r[1], float(c[2]) + r[2])
         # each pore's size from a fourth, independent draw
-        size = 0.22 + 0.25 * _hash3(wp.vec3i(c[2], c[0], c[1] + 7919))[0]
+        size = 0.3 + 0.25 * _hash3(wp.vec3i(c[2], c[0], c[1] + 7919))[0]
         q = centre - p
         d = wp.length(q) / size
         if d < best:
           best = d
           to_centre = q
           radius = size
-  mask = 1.0 - wp.smoothstep(0.75, 1.0, best)
+  mask = 1.0 - wp.smoothstep(0.55, 1.0, best)
   return mask, to_centre / wp.max(radius, 1.0e-6)
+
+
+# mean of the pore mask over a surface (a plane through the pattern), measured: what a pixel that
+# covers many pores sees on average
+PORE_MASK_MEAN = wp.constant(0.16)
+
+
+@wp.func
+def _pore_detail(footprint: float, spacing: float):
+  """How much of a pore octave of `spacing` a pixel of `footprint` (m) resolves: 1 when the pixel
+  is far smaller than a pore, 0 once it spans most of one (the octave then shows as its mean
+  darkening instead of aliasing into speckle)."""
+  return 1.0 - wp.smoothstep(0.5, 1.5, footprint / spacing)
+
+
+@wp.func
+def foam_light(
+  lights: Lights,
+  look: Look,
+  worldid: int,
+  cam_back: wp.vec3,
+  p: wp.vec3,
+  n: wp.vec3,
+  view_dir: wp.vec3,
+  albedo: wp.vec3,
+  occlusion: float,
+  gloss: float,
+):
+  """Matte foam: wrapped diffuse (light that enters the struts comes out past the terminator,
+  tinted by the foam it crossed), no specular when dry, a broad dielectric sheen (white, Fresnel
+  weighted) on wet struts. Lights read as MuJoCo Warp's renderer reads them, headlight included."""
+  w = look.sponge_wrap
+  scatter = wp.cw_mul(albedo, look.sponge_scatter)
+  out = wp.cw_mul(albedo, lights.ambient) * occlusion
+  cos_v = wp.clamp(-wp.dot(n, view_dir), 0.0, 1.0)
+  fres = 0.04 + 0.96 * wp.pow(1.0 - cos_v, 5.0)
+  for li in range(lights.count + 1):
+    col = lights.head_diffuse
+    spc = lights.head_specular
+    to_light = cam_back
+    atten = float(1.0)
+    if li < lights.count:
+      if lights.active[li] == 0:
+        continue
+      col = lights.diffuse[li]
+      spc = lights.specular[li]
+      ld = lights.dir[worldid, li]
+      to_light = -ld
+      if lights.kind[li] != 1:
+        to_light = wp.normalize(lights.pos[worldid, li] - p)
+        if lights.kind[li] == 0:
+          c = wp.dot(-to_light, ld)
+          if c < lights.cos_cutoff[li]:
+            continue
+          atten = wp.pow(wp.max(c, 0.0), lights.exponent[li])
+    ndl = wp.dot(n, to_light)
+    direct = wp.max(ndl, 0.0)
+    wrapped = wp.max((ndl + w) / (1.0 + w), 0.0)
+    # the direct part lights the albedo; what wraps beyond it has travelled through foam
+    lit = albedo * direct + scatter * (wrapped - direct)
+    out += wp.cw_mul(lit, col) * (atten * (0.35 + 0.65 * occlusion))
+    if gloss > 0.0 and ndl > 0.0:
+      hv = wp.normalize(to_light - view_dir)
+      out += spc * (gloss * fres * atten * wp.pow(wp.max(wp.dot(n, hv), 0.0), 30.0))
+  return out
 
 
 @wp.kernel
@@ -346,7 +480,7 @@ def shade_sponge(
   # In:
   view: View,
   lights: Lights,
-  normal_in: wp.array(dtype=wp.vec3),
+  normal_in: wp.array(dtype=wp.vec3),  # (nworld * 3 ntri,) corner normals (`corner_normals`)
   saturation_in: wp.array(dtype=float),
   # In/out:
   color: wp.array2d(dtype=wp.vec3),
@@ -367,24 +501,42 @@ def shade_sponge(
   u = q.u
   v = q.v
   w = 1.0 - u - v
-  n = wp.normalize(normal_in[i0] * u + normal_in[i1] * v + normal_in[i2] * w)
+  n = wp.normalize(normal_in[3 * f] * u + normal_in[3 * f + 1] * v + normal_in[3 * f + 2] * w)
   if wp.dot(n, d) > 0.0:
     n = -n
   base = worldid * nnode
   pr = rest[i0 - base] * u + rest[i1 - base] * v + rest[i2 - base] * w
   sat = wp.clamp(saturation_in[i0] * u + saturation_in[i1] * v + saturation_in[i2] * w, 0.0, 1.0)
-  # two octaves of pores; the coarse one also tilts the normal into the cavity, so pores shade
-  # like holes rather than painted dots
-  m1, into = _pores(pr / look.pore_size)
-  m2, into2 = _pores(pr / (0.45 * look.pore_size) + wp.vec3(17.0, 5.0, 11.0))
-  n = wp.normalize(n - into * (0.6 * m1) - into2 * (0.3 * m2))
+  # the pixel's footprint on the surface, m: pore octaves finer than it fade to their mean
+  footprint = q.t / view.focal / wp.max(-wp.dot(n, d), 0.25)
+  ps = look.pore_size
+  k1 = _pore_detail(footprint, ps)
+  k2 = _pore_detail(footprint, 0.45 * ps)
+  m1 = PORE_MASK_MEAN
+  m2 = PORE_MASK_MEAN
+  into = wp.vec3(0.0)
+  into2 = wp.vec3(0.0)
+  if k1 > 0.0:
+    a1, into = _pores(pr / ps)
+    m1 = PORE_MASK_MEAN + (a1 - PORE_MASK_MEAN) * k1
+    into = into * k1
+  if k2 > 0.0:
+    a2, into2 = _pores(pr / (0.45 * ps) + wp.vec3(17.0, 5.0, 11.0))
+    m2 = PORE_MASK_MEAN + (a2 - PORE_MASK_MEAN) * k2
+    into2 = into2 * k2
+  # pores are holes: their walls face away from the opening (a slight tilt of the normal) and
+  # little light gets to the bottom (occlusion); the foam seen deep in a pore is more saturated
+  n = wp.normalize(n - into * (0.25 * m1) - into2 * (0.15 * m2))
   if wp.dot(n, d) > 0.0:
     n = wp.normalize(n - d * (wp.dot(n, d) + 0.05))
-  cavity = 1.0 - 0.7 * m1 - 0.45 * m2 * (1.0 - m1)
+  hole = wp.clamp(m1 + m2 * (1.0 - m1) * 0.7, 0.0, 1.0)
+  occlusion = 1.0 - 0.75 * hole
   wet = wp.vec3(1.0) + (look.sponge_wet - wp.vec3(1.0)) * sat
-  albedo = wp.cw_mul(look.sponge_color, wet) * cavity
-  # wet foam glistens a little
+  albedo = wp.cw_mul(look.sponge_color, wet)
+  albedo = wp.cw_mul(albedo, wp.vec3(1.0) + (look.sponge_scatter - wp.vec3(1.0)) * (0.8 * hole))
+  # water fills the struts' surface: wet foam takes a sheen, but not inside the pores
+  gloss = look.sponge_gloss * sat * (1.0 - hole)
   p = o + d * q.t
-  col = shade(lights, worldid, view.rot[worldid][:, 2], p, n, d, albedo, 0.03 + 0.2 * sat, 24.0 + 40.0 * sat)
+  col = foam_light(lights, look, worldid, view.rot[worldid][:, 2], p, n, d, albedo, occlusion, gloss)
   color[worldid, pix] = col
   dist[worldid, pix] = q.t

@@ -21,6 +21,7 @@ import warp as wp
 
 from .. import geometry
 from ..grid import CellSort, Grid, make_grid
+from ..loading.blocks import fluid_lattice
 from ..loading.config import ConfigError
 from .sph import wall_table
 
@@ -149,6 +150,14 @@ def substep_bounds(model: FluidModel, gmag: float) -> dict:
   return bounds
 
 
+def box_particles(size: np.ndarray, dx: float, xmat: np.ndarray, xpos: np.ndarray, up) -> np.ndarray:
+  """(n, 3) world positions of a box block's particles (`loading.blocks.fluid_lattice`)."""
+  counts, pitch, shift = fluid_lattice(size, dx, xmat, up)
+  axes = [(np.arange(c) + 0.5) * p - c * p / 2 + o for c, p, o in zip(counts, pitch, shift)]
+  local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+  return local @ xmat.T + xpos
+
+
 def _deepest_geom(colliders, mjm, mjd, points, dx, device) -> str:
   """The name of the geom that holds most of the points."""
   import mujoco  # pylint: disable=import-outside-toplevel
@@ -177,11 +186,7 @@ def build_model(specs: list, mjm, mjd, colliders, domain, device, source: str, k
     if s.points is not None:  # water placed by the caller (a wet sponge's pores), world frame
       raw.append(np.asarray(s.points, dtype=float).reshape(-1, 3))
       continue
-    size = np.asarray(s.config["size"])
-    counts = np.maximum(np.round(2 * size / dx).astype(int), 1)
-    axes = [(np.arange(c) + 0.5) * dx - c * dx / 2 for c in counts]
-    local = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    raw.append(local @ s.xmat.T + s.xpos)
+    raw.append(box_particles(np.asarray(s.config["size"]), dx, s.xmat, s.xpos, up if gmag > 0 else None))
   height = max(float(np.ptp(w @ up)) + dx for w in raw if len(w))
   c = sound_speed(first["sound_speed"], gravity, height)
   rho0 = first["density"]

@@ -22,11 +22,9 @@
   <visual><global offwidth="640" offheight="480"/></visual>
 
   <asset><model name="gripper" file="gripper.xml"/></asset>
+  <include file="gantry.xml"/>
 
   <default>
-    <default class="frame">
-      <geom type="box" contype="0" conaffinity="0" rgba="0.55 0.57 0.6 1"/>
-    </default>
     <default class="table_leg">
       <geom type="box" size="0.02 0.02 0.19" contype="0" conaffinity="0" rgba="0.45 0.33 0.22 1"/>
     </default>
@@ -45,36 +43,6 @@
       <geom class="table_leg" pos="-0.32 -0.27 -0.19"/>
     </body>
 
-    <!-- fixed frame: four posts and two rails along x at y = +-0.4 -->
-    <geom class="frame" size="0.02 0.02 0.485" pos="0.42 0.4 0.485"/>
-    <geom class="frame" size="0.02 0.02 0.485" pos="-0.42 0.4 0.485"/>
-    <geom class="frame" size="0.02 0.02 0.485" pos="0.42 -0.4 0.485"/>
-    <geom class="frame" size="0.02 0.02 0.485" pos="-0.42 -0.4 0.485"/>
-    <geom class="frame" size="0.44 0.02 0.02" pos="0 0.4 0.95"/>
-    <geom class="frame" size="0.44 0.02 0.02" pos="0 -0.4 0.95"/>
-
-    <body name="gantry_x" pos="0 0 0.95" gravcomp="1">
-      <joint name="gantry_x" type="slide" axis="1 0 0" range="-0.25 0.25"/>
-      <geom name="bridge" class="frame" size="0.03 0.38 0.025" mass="4" rgba="0.3 0.32 0.36 1"/>
-      <body name="gantry_y" gravcomp="1">
-        <joint name="gantry_y" type="slide" axis="0 1 0" range="-0.25 0.25"/>
-        <geom name="carriage" class="frame" size="0.05 0.05 0.04" mass="1.5" rgba="0.85 0.45 0.1 1"/>
-        <body name="gantry_z" gravcomp="1">
-          <joint name="gantry_z" type="slide" axis="0 0 1" range="-0.15 0.25"/>
-          <geom name="ram" class="frame" size="0.02 0.02 0.165" pos="0 0 -0.115" mass="1"/>
-          <body name="gantry_yaw" pos="0 0 -0.3466" gravcomp="1">
-            <joint name="gantry_yaw" type="hinge" axis="0 0 1" range="-3.1416 3.1416" armature="0.01"/>
-            <geom name="yaw_motor" class="frame" type="cylinder" size="0.035 0.035" pos="0 0 0.035" mass="0.3"
-                  rgba="0.85 0.45 0.1 1"/>
-            <!-- the hand points down: its +z (approach) axis along world -z -->
-            <frame quat="0 1 0 0">
-              <attach model="gripper" body="hand" prefix="gripper/"/>
-            </frame>
-          </body>
-        </body>
-      </body>
-    </body>
-
     <body name="sponge" pos="0 0 0.42">
       <plugin plugin="mjsponge.sponge">
         <config key="size" value="0.03 0.03 0.02"/>
@@ -83,13 +51,6 @@
       </plugin>
     </body>
   </worldbody>
-
-  <actuator>
-    <position name="gantry_x" joint="gantry_x" kp="5000" kv="300" ctrlrange="-0.25 0.25" forcerange="-200 200"/>
-    <position name="gantry_y" joint="gantry_y" kp="5000" kv="200" ctrlrange="-0.25 0.25" forcerange="-150 150"/>
-    <position name="gantry_z" joint="gantry_z" kp="8000" kv="250" ctrlrange="-0.15 0.25" forcerange="-100 100"/>
-    <position name="gantry_yaw" joint="gantry_yaw" kp="50" kv="2" ctrlrange="-3.1416 3.1416" forcerange="-10 10"/>
-  </actuator>
 
   <keyframe>
     <!-- qpos: gantry x y z yaw, left and right finger openings; ctrl: gantry x y z yaw, gripper width -->

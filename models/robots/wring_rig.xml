@@ -1,8 +1,8 @@
 <!-- Two grippers of gripper.xml face each other along x and hold the two ends of one dry sponge by
      friction: each sits on a slide along x (pull) and a hinge about x (twist).
 
-   The sponge (12 x 3 x 3 cm, 308 lattice nodes at 1 cm spacing) starts on "rest", a small support
-   under its middle, between the open grippers (qpos0: every joint at 0, fingers open, rest up).
+   The sponge (12 x 3 x 3 cm, 5 mm lattice, its pores full of water at 1 cm spacing; on a 1 cm lattice
+   the wet sponge slips out of the 1.8 x 2.2 cm pads while twisting) starts on "rest", a small support under its middle, between the open grippers (qpos0: every joint at 0, fingers open, rest up).
    To grasp: close both grippers on the sponge (ctrl "west/grip" = "east/grip" = 0.022: the pads
    reach 1.1 cm from the sponge's axis, 4 mm into each 1.5 cm half-width), then lower the rest
    (ctrl "rest" = -0.05), then pull (west_pull < 0, east_pull > 0) and twist (west_twist = a,
@@ -14,11 +14,14 @@
      rest                    slide along z, m, -0.06 .. 0; kp 2000 N/m, kv 60 N s/m, +-40 N
      west/grip, east/grip    the grippers' width servos: 0 (closed) .. 0.08 m (open), +-70 N
    The hands' centres of mass lie on the twist axes, so gravity puts no torque on the hinges;
-   the rest is counterbalanced (gravcomp 1). Sensors: west/wrist_force, west/wrist_torque,
+   the rest is counterbalanced (gravcomp 1). A basin on the bed (site "basin") catches the water
+   wrung out; it holds a little water from the start (body "water", the scene's fluid material);
+   low walls around the floor ("tub") keep spray inside the fluid's domain.
+   Sensors: west/wrist_force, west/wrist_torque,
    east/wrist_force, east/wrist_torque, west/width, east/width. -->
 <mujoco model="wring_rig">
   <compiler angle="radian"/>
-  <extension><plugin plugin="mjsponge.sponge"/></extension>
+  <extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
   <option timestep="0.002" integrator="implicitfast"/>
   <visual><global offwidth="640" offheight="480"/></visual>
 
@@ -86,11 +89,38 @@
       <geom name="rest_post" class="rig" type="cylinder" fromto="0 0 -0.01 0 0 -0.2" size="0.006" mass="0.05"/>
     </body>
 
+    <!-- a basin on the bed catches what is wrung out; site "basin" fills its inside -->
+    <body name="basin" pos="0 0 0.02">
+      <geom name="basin_floor" type="box" pos="0 0 0.0025" size="0.1 0.05 0.0025" rgba="0.85 0.85 0.9 0.5"/>
+      <geom name="basin_wall0" type="box" pos="-0.095 0 0.02" size="0.005 0.05 0.015" rgba="0.85 0.85 0.9 0.5"/>
+      <geom name="basin_wall1" type="box" pos="0.095 0 0.02" size="0.005 0.05 0.015" rgba="0.85 0.85 0.9 0.5"/>
+      <geom name="basin_wall2" type="box" pos="0 -0.045 0.02" size="0.09 0.005 0.015" rgba="0.85 0.85 0.9 0.5"/>
+      <geom name="basin_wall3" type="box" pos="0 0.045 0.02" size="0.09 0.005 0.015" rgba="0.85 0.85 0.9 0.5"/>
+      <site name="basin" type="box" pos="0 0 0.02" size="0.09 0.04 0.015" rgba="0 0 0 0"/>
+    </body>
+    <!-- low walls around the floor under the rig keep spray in the fluid's domain -->
+    <geom name="tub_wall0" type="box" pos="-0.305 0 0.025" size="0.005 0.2 0.025" rgba="0.7 0.7 0.75 0.3"/>
+    <geom name="tub_wall1" type="box" pos="0.305 0 0.025" size="0.005 0.2 0.025" rgba="0.7 0.7 0.75 0.3"/>
+    <geom name="tub_wall2" type="box" pos="0 -0.205 0.025" size="0.31 0.005 0.025" rgba="0.7 0.7 0.75 0.3"/>
+    <geom name="tub_wall3" type="box" pos="0 0.205 0.025" size="0.31 0.005 0.025" rgba="0.7 0.7 0.75 0.3"/>
+    <!-- a little water already in the basin: the scene's fluid material (the pores' water takes it) -->
+    <body name="water" pos="-0.07 0 0.03">
+      <plugin plugin="mjsponge.fluid">
+        <config key="size" value="0.015 0.03 0.005"/>
+        <config key="spacing" value="0.01"/>
+        <config key="sound_speed" value="10"/>
+        <config key="domain" value="-0.31 -0.21 -0.01 0.31 0.21 0.6"/>
+      </plugin>
+    </body>
+
     <body name="sponge" pos="0 0 0.3">
       <plugin plugin="mjsponge.sponge">
         <config key="size" value="0.06 0.015 0.015"/>
-        <config key="spacing" value="0.01"/>
+        <config key="spacing" value="0.005"/>
         <config key="young" value="3e4"/>
+        <config key="saturation" value="1"/>
+        <config key="suction" value="800"/>
+        <config key="iterations" value="4"/>
       </plugin>
     </body>
   </worldbody>

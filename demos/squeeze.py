@@ -1,0 +1,29 @@
+"""The gantry grasps a saturated sponge, carries it over a bowl and squeezes the water out
+(models/robots/squeeze.xml; mjsponge.robots.scripts.squeeze_over_bowl).
+
+Prints the water held by the sponge and the water in the bowl as the phases go by.
+Usage: python demos/squeeze.py [--seconds S] [--out FILE] [--width W --height H] [--nworld N] [--device D]
+"""
+
+import sys
+
+from common import run
+from mjsponge.robots.scripts import squeeze_over_bowl
+
+_task = {}
+
+
+def setup(sim):
+  _task["t"] = squeeze_over_bowl(sim, verbose=True)
+
+
+def control(sim):
+  task, phase = _task["t"], _task["t"].phase
+  task(sim)
+  if task.phase != phase:
+    print(f"  sponge holds {sim.sponges['sponge'].absorbed_mass().mean() * 1e3:.0f} g, "
+          f"bowl {sim.water_in_site('bowl').mean() * 1e3:.0f} g", file=sys.stderr)
+
+
+if __name__ == "__main__":
+  sys.exit(run(__doc__, "robots/squeeze.xml", 1.6, "task", control=control, setup=setup))

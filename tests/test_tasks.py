@@ -1,0 +1,170 @@
+"""Robots at work on sponges (CPU): grasp + lift, reach with the sponge in hand, what the wrist
+sensor sees, squeeze over a bowl, wipe a puddle, wring with two grippers.
+
+The scripted tasks are mjsponge.robots.scripts (the demos run the same scripts with video). Wet
+scenes are small (a few hundred particles, about 1 s simulated) and marked slow.
+"""
+
+import pathlib
+
+import numpy as np
+import pytest
+
+import mjsponge
+from mjsponge.robots.scripts import WringScript, grasp_and_lift, squeeze_over_bowl, wipe_puddle
+
+ROBOTS = pathlib.Path(__file__).resolve().parents[1] / "models" / "robots"
+GRIP_LIMIT = 70.0  # N, the gripper actuator's force range
+
+
+def _subtree(m, root: int) -> np.ndarray:
+  ids = [root]
+  for b in range(root + 1, m.nbody):
+    if m.body_parentid[b] in ids:
+      ids.append(b)
+  return np.array(ids)
+
+
+def _world_sensor(sim, sensor: str, site: str) -> np.ndarray:
+  """A 3-axis sensor's reading rotated from its site's frame into the world's, (nworld, 3)."""
+  m = sim.mj_model
+  adr = m.sensor(sensor).adr[0]
+  r = sim.data.site_xmat.numpy()[:, m.site(site).id].reshape(-1, 3, 3)
+  return np.einsum("wij,wj->wi", r, sim.data.sensordata.numpy()[:, adr : adr + 3])
+
+
+@pytest.fixture(scope="module")
+def lifted():
+  """Two worlds of gantry_gripper.xml: the dry sponge grasped by friction and lifted 10 cm; with
+  the wrist force before the grasp (hand in the air, averaged over 20 steps)."""
+  sim = mjsponge.load(ROBOTS / "gantry_gripper.xml", nworld=2, device="cpu")
+  sim.reset(keyframe="home")  # the servos hold the hand still over the sponge, after its sag settles
+  sim.step(150)
+  before = []
+  for _ in range(20):
+    sim.step(1)
+    before.append(_world_sensor(sim, "gripper/wrist_force", "gripper/wrist"))
+  before = np.mean(before, axis=0)
+  task = grasp_and_lift(sim)
+  task.run()
+  assert task.finished and not task.timed_out(), task.log
+  return sim, task, before
+
+
+def test_lift_holds_the_sponge_by_friction(lifted):
+  sim, task, _ = lifted
+  tcp0, c0 = task.marks["lifted_from"]
+  task.arm.step(25)
+  assert sim.sponge_model.blocks[0].config["pin"] == ""
+  rise = task.arm.site_pos().numpy()[:, 2] - tcp0
+  slip = rise - (sim.sponges["sponge"].positions()[:, :, 2].mean(1) - c0)
+  assert np.all(rise > 0.099), rise
+  assert np.all(np.abs(slip) < 0.01), f"slip {slip * 1e3} mm"
+  force = -sim.data.actuator_force.numpy()[:, task.arm.gripper.model.actuator]
+  assert np.all((force > 0) & (force <= GRIP_LIMIT)), force
+  assert np.all(sim.mj_model.geom_friction[[sim.mj_model.geom("gripper/left_pad").id], 0] <= 1.0)
+
+
+def test_wrist_sensor_change_is_the_coupling_wrench_on_the_hand(lifted):
+  sim, task, before = lifted
+  m = sim.mj_model
+  # before the grasp the sensor reads the hand's weight: the force its carrier holds it up with
+  hand = _subtree(m, m.body("gripper/hand").id)
+  weight = m.body_mass[hand].sum() * 9.81
+  np.testing.assert_allclose(before[:, 2], weight, rtol=0.01)
+  np.testing.assert_allclose(before[:, :2], 0, atol=1e-3 * weight)
+  # holding still with the sponge (the servos settled: 1 cm/s^2 on the 0.73 kg hand would be a
+  # quarter of the sponge's weight): average both over the same 25 steps
+  task.arm.step(150)
+  wrist, coupling = [], []
+  for _ in range(25):
+    task.arm.step(1)
+    wrist.append(_world_sensor(sim, "gripper/wrist_force", "gripper/wrist"))
+    coupling.append(sim.body_wrench()[:, hand, :3].sum(1))
+  change, fc = np.mean(wrist, 0) - before, np.mean(coupling, 0)
+  # ... and now also against what the sponge puts on the hand's subtree: held still, its weight
+  sponge_weight = sim.sponges["sponge"].mass() * 9.81
+  np.testing.assert_allclose(-fc[:, 2], sponge_weight, rtol=0.05)
+  err = np.linalg.norm(change + fc, axis=1)
+  assert np.all(err < 0.05 * np.linalg.norm(fc, axis=1)), f"wrist change {change}, coupling {fc}"
+
+
+def test_the_gantry_reaches_targets_with_the_sponge_in_hand(lifted):
+  sim, task, _ = lifted
+  arm = task.arm
+  start = arm.site_pos().numpy().copy()
+  target = start + np.array([[0.06, -0.04, 0.02], [-0.05, 0.05, -0.03]])
+  arm.set_target(target, speed=0.3)
+  arm.step(200)
+  err = np.linalg.norm(arm.site_pos().numpy() - target, axis=1)
+  assert np.all(err < 5e-3), f"distance to the targets, mm: {err * 1e3}"
+  # the sponge came along in both worlds, centred between the pads
+  centroid = sim.sponges["sponge"].positions().mean(1)
+  np.testing.assert_allclose(centroid[:, :2], target[:, :2], atol=0.01)
+  np.testing.assert_allclose(centroid[:, 2], target[:, 2], atol=0.01)  # the TCP is the pads' centre
+
+
+@pytest.mark.slow
+def test_squeeze_over_the_bowl():
+  sim = mjsponge.load(ROBOTS / "squeeze.xml", nworld=1, device="cpu")
+  task = squeeze_over_bowl(sim)
+  sponge, m = sim.sponges["sponge"], sim.mj_model
+  fingers = [m.body("gripper/left_finger").id, m.body("gripper/right_finger").id]
+  hand = m.body("gripper/hand").id
+  speeds = []
+  bowl0 = None
+  while not task.finished:
+    task(sim)
+    sim.step(1)
+    if task.phase == "carry" and sim.time - task.since > 0.1:  # holding the wet sponge, moving steadily
+      v = sim.data.cvel.numpy()[0]  # finger speeds relative to the hand: the pads' buzz
+      speeds.append(np.linalg.norm(v[fingers, 3:] - v[hand, 3:], axis=1))
+    if task.phase == "squeeze" and bowl0 is None:
+      bowl0 = sim.water_in_site("bowl")
+  assert not task.timed_out(), task.log
+  before = task.marks["absorbed_before"]
+  after = sponge.absorbed_mass()
+  assert np.all(after < before * (2 / 3)), f"absorbed {before * 1e3} -> {after * 1e3} g"
+  assert np.all(sim.water_in_site("bowl") > bowl0 + 0.25 * (before - after)), (bowl0, sim.water_in_site("bowl"))
+  rms = np.sqrt(np.mean(np.square(speeds)))
+  assert rms < 1e-3, f"finger RMS speed while holding the wet sponge: {rms * 1e3:.2f} mm/s"
+
+
+@pytest.mark.slow
+def test_wipe_takes_up_half_the_puddle():
+  sim = mjsponge.load(ROBOTS / "wipe.xml", nworld=1, device="cpu")
+  sponge = sim.sponges["sponge"]
+  puddle = sim.fluids["puddle"]
+  x = puddle.positions()[0]
+  # the puddle's footprint (its particles' cells, 5 mm) against the sponge's (its rest nodes' box)
+  area = (np.ptp(x[:, 0]) + 0.005) * (np.ptp(x[:, 1]) + 0.005)
+  r = sponge.rest_positions()[0]
+  footprint = np.ptp(r[:, 0]) * np.ptp(r[:, 1])
+  assert area >= 2 * footprint
+  gap = r[:, 0].max() - x[:, 0].min()
+  assert gap < 0  # the sponge starts away from the puddle
+  water = sim.water_in_site("tray")
+  task = wipe_puddle(sim)
+  task.run()
+  assert not task.timed_out(), task.log
+  assert np.all(sponge.absorbed_mass() >= 0.5 * water), f"{sponge.absorbed_mass() * 1e3} g of {water * 1e3} g"
+
+
+@pytest.mark.slow
+def test_wring_twists_half_a_turn_and_wrings_water_out():
+  sim = mjsponge.load(ROBOTS / "wring_rig.xml", nworld=1, device="cpu")
+  task = WringScript(sim)
+  sponge = sim.sponges["sponge"]
+  m0 = sponge.absorbed_mass().copy()
+  while not task.finished:
+    for _ in range(10):
+      task(sim)
+      sim.step(1)
+    task.measure()
+  for _ in range(10):
+    for _ in range(10):
+      task(sim)
+      sim.step(1)
+    task.measure()
+  assert np.all(np.abs(task.twist) >= np.pi), np.degrees(task.twist)
+  assert np.all(sponge.absorbed_mass() <= 0.8 * m0), f"{m0 * 1e3} -> {sponge.absorbed_mass() * 1e3} g"
