@@ -311,7 +311,11 @@ def _cmd_export(args) -> int:
   try:
     from .render import usd  # pylint: disable=import-outside-toplevel
 
-    usd.require_pxr()  # before the load: a missing pxr is told at once
+    usd.require_pxr()  # before the load: a missing pxr (or pysplashsurf) is told at once
+    if args.water != "points":
+      from .render import surface  # pylint: disable=import-outside-toplevel
+
+      surface.require_splashsurf()
   except ImportError as e:
     return _error(e)
   bad = _device_error(args.device)
@@ -326,7 +330,8 @@ def _cmd_export(args) -> int:
     return _error(e)
   start = time.perf_counter()
   try:
-    path = usd.export_usd(sim, args.out, args.seconds, args.fps, control, world=args.world, progress=not args.no_progress)
+    path = usd.export_usd(sim, args.out, args.seconds, args.fps, control, world=args.world, progress=not args.no_progress,
+                          water=args.water)
   except (SimulationDiverged, ValueError, RuntimeError) as e:
     return _error(e)
   except KeyboardInterrupt:
@@ -403,6 +408,8 @@ def _parser() -> argparse.ArgumentParser:
   ex.add_argument("--device", default=None, help="Warp device: cpu, cuda, cuda:1 (default: CUDA if present)")
   ex.add_argument("--ctrl", type=float, nargs="+", metavar="V", help="hold the actuator inputs at these values")
   ex.add_argument("--control", metavar="FILE.py", help="a Python file defining control(sim) -> ctrl (nworld, nu), called every step")
+  ex.add_argument("--water", choices=("points", "surface", "both"), default="points",
+                  help="the water as particles (default), as its reconstructed surface mesh (needs mjsponge[hq]), or both")
   ex.add_argument("--no-progress", action="store_true", help="no progress bar")
   ex.set_defaults(func=_cmd_export)
   keys = sub.add_parser("keys", help="print the config keys of mjsponge.fluid and mjsponge.sponge")

@@ -50,6 +50,10 @@ class Colliders:
   rbound: wp.array(dtype=float)  # bounding sphere radius about the geom centre (0 for planes)
   mesh: wp.array(dtype=wp.uint64)  # Warp mesh id for meshes, else 0
   friction: wp.array(dtype=float)  # sliding friction
+  # (nworld, ncollider) the impulses (N s; torque about the body's com) the water and the
+  # sponges gave each collider so far this step: the per-geom force readout
+  # (`Simulation.geom_wrench`); a (1, 1) placeholder until the simulation sizes it
+  impulse: wp.array2d(dtype=wp.spatial_vector)
 
 
 @wp.struct
@@ -128,6 +132,7 @@ def build_colliders(mjm: mujoco.MjModel, device, exclude_geoms=(), pin_only_geom
   c.rbound = wp.array(rb, dtype=float, device=device)
   c.mesh = wp.array(np.asarray(mesh_ids, dtype=np.uint64), dtype=wp.uint64, device=device)
   c.friction = wp.array(mjm.geom_friction[ids, 0].astype(np.float32), dtype=float, device=device)
+  c.impulse = wp.zeros((1, 1), dtype=wp.spatial_vector, device=device)
   return ColliderSet(len(ids) - len(pin_only), c, meshes, ids)
 
 
@@ -301,11 +306,14 @@ def add_body_impulse(
   impulse: wp.vec3,
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """Adds an impulse (N s) at world point x to the body of collider cid (world body: dropped)."""
+  """Adds an impulse (N s) at world point x to the body of collider cid (world body: dropped) and
+  to the collider's own readout."""
+  t = wp.cross(x - poses.com[worldid, cid], impulse)
+  if worldid < colliders.impulse.shape[0] and cid < colliders.impulse.shape[1]:
+    wp.atomic_add(colliders.impulse, worldid, cid, wp.spatial_vector(impulse, t))
   body = colliders.body[cid]
   if body == 0:
     return
-  t = wp.cross(x - poses.com[worldid, cid], impulse)
   wp.atomic_add(body_impulse, worldid, body, wp.spatial_vector(impulse, t))
 
 
@@ -360,6 +368,7 @@ def build_colliders_subset(cs: ColliderSet, index: list, device) -> Colliders:
   for field in ("geom", "body", "rootbody", "gtype", "size", "rbound", "mesh", "friction"):
     arr = getattr(cs.colliders, field)
     setattr(c, field, wp.array(arr.numpy()[idx], dtype=arr.dtype, device=device))
+  c.impulse = wp.zeros((1, 1), dtype=wp.spatial_vector, device=device)
   return c
 
 

@@ -107,6 +107,7 @@ class Simulation:
     pin_geoms = [g for g in range(mjm.ngeom) if mjm.geom_bodyid[g] in pin_bodies - {-1}]
     self.colliders = geometry.build_colliders(mjm, device, exclude_geoms=shape_geoms - {-1}, pin_only_geoms=pin_geoms)
     nc = max(self.colliders.nposed, 1)
+    self.colliders.colliders.impulse = wp.zeros((nworld, nc), dtype=wp.spatial_vector, device=device)
     self.poses = [geometry.make_poses(nworld, nc, device) for _ in range(2)]
     self.impulse = wp.zeros((nworld, mjm.nbody), dtype=wp.spatial_vector, device=device)
     self.body_motion = bodies_mod.make_motion(mjm, nworld, device)  # the bodies within the step
@@ -515,6 +516,17 @@ class Simulation:
     for view in self.fluids.values():
       local = np.einsum("wni,wij->wnj", view.positions() - pos[:, None], rot)
       out += np.all(np.abs(local) <= half, axis=2).sum(1) * view.particle_masses()
+    return out
+
+  def geom_wrench(self) -> np.ndarray:
+    """The water's and the sponges' wrench on each geom in the last step, (nworld, ngeom, 6):
+    force (N) and torque (N m) about the geom's body's centre of mass, averaged over the step;
+    zero for geoms they do not touch (a finger pad's share of what its body feels). Summed over a
+    body's geoms it is `body_wrench` (for bodies other than the world)."""
+    out = np.zeros((self.nworld, self.mj_model.ngeom, 6))
+    cs = self.colliders
+    if cs.nposed:
+      out[:, cs.geom_ids] = cs.colliders.impulse.numpy()[:, : cs.nposed] / self.timestep
     return out
 
   def body_wrench(self) -> np.ndarray:

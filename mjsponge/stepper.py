@@ -73,6 +73,7 @@ def substep(sim, s: int, poses_now, poses_next, dt: float):
 def couple(sim):
   """After `mjw.step1`: the step's substeps, their reaction added to `xfrc_applied`."""
   d, bm = sim.data, sim.body_motion
+  sim.colliders.colliders.impulse.zero_()  # the per-geom readout counts this step only
   if sim.water_model is not None:
     water.adopt(sim.water_model, sim.water_state)
   if sim.water_model is not None or sim.sponge_model is not None:

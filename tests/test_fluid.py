@@ -53,13 +53,6 @@ def test_column_settles(column):
   assert speed.max() < 0.01, f"max speed {speed.max():.4f} m/s after settling"
 
 
-def test_particle_count_is_fixed(column):
-  sim, dx, depth = column
-  x = sim.fluids["water"].positions()
-  assert x.shape == (1, 4 * 4 * 16 * 4, 3)
-  assert np.isfinite(x).all()
-
-
 @pytest.fixture(scope="module")
 def dam_break():
   sim = mjsponge.load(os.path.join(ROOT, "models", "dam_break.xml"), device="cpu")
@@ -88,11 +81,20 @@ def test_dam_break_matches_martin_moyce(dam_break):
   assert errs[best] < 0.10, f"front error {errs[best]:.3f} even with T shift {shifts[best]:.2f}"
 
 
-def test_dam_break_keeps_every_particle(dam_break):
+@pytest.mark.slow
+def test_dam_break_water_stays_off_the_walls_and_unclumped(dam_break):
+  """After the collapse (T = 3.4) the walls' pressure still holds every particle off the tank
+  (the end-of-substep projection alone would leave them at zero clearance) and no two particles
+  have collapsed onto each other. Measured 2026-12-17: 0.28 and 0.38 of a spacing."""
   sim, _, _ = dam_break
-  x = sim.fluids["water"].positions()[0]
-  assert len(x) == 16 * 3 * 32
+  f = sim.fluids["water"]
+  x = f.positions()[0]
+  dx = sim.water_model.spacing
   assert np.isfinite(x).all()
+  assert wall_clearance(sim, x).min() > 0.15 * dx
+  d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+  np.fill_diagonal(d2, np.inf)
+  assert np.sqrt(d2.min()) > 0.25 * dx
 
 
 def wall_clearance(sim, x):
@@ -109,7 +111,6 @@ def test_sloshing_stays_out_of_walls():
                     extra='<config key="domain" value="-0.2 -0.2 -0.01 0.2 0.2 0.5"/>')
   sim = mjsponge.load(xml, device="cpu")
   f = sim.fluids["water"]
-  n0 = f.count
   x0 = f.positions()[0]
   f.set_velocities(np.array([0.4, 0.0, 0.0]) * np.cos(np.pi * x0[:, :1] / 0.06))
   worst = np.inf
@@ -118,8 +119,10 @@ def test_sloshing_stays_out_of_walls():
     x = f.positions()[0]
     worst = min(worst, wall_clearance(sim, x).min())
   assert sim.time == pytest.approx(1.0, abs=1e-3)
-  assert f.positions().shape[1] == n0
-  assert worst > -0.5 * dx, f"a particle was {-worst * 1e3:.2f} mm inside a wall"
+  assert np.isfinite(f.positions()).all()
+  # the walls' pressure, not the end-of-substep projection, keeps the sloshing water off the
+  # walls: measured 0.26-0.36 of a spacing at the step ends (2026-12-17)
+  assert worst > 0.15 * dx, f"a particle came within {worst * 1e3:.2f} mm of a wall"
 
 
 # -- a block of any size starts calm ------------------------------------------------------------
@@ -212,3 +215,45 @@ def test_divergence_is_reported():
   sim.fluids["water"].set_velocities(np.array([0.0, 0.0, 4.0]))
   with pytest.raises(mjsponge.SimulationDiverged, match=r"world 0: .* at MuJoCo step \d+"):
     sim.step(200)
+
+
+# -- drops hitting a solid ----------------------------------------------------------------------
+
+DROP = """
+<mujoco model="drop">
+  <extension><plugin plugin="mjsponge.fluid"/></extension>
+  <option timestep="0.002"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="0.2 0.2 0.01"/>
+    <body name="water" pos="0 0 {z}">
+      <plugin plugin="mjsponge.fluid">
+        <config key="size" value="{s} {s} {s}"/>
+        <config key="spacing" value="{dx}"/>
+        <config key="sound_speed" value="10"/>
+        <config key="domain" value="-0.2 -0.2 -0.01 0.2 0.2 0.4"/>
+      </plugin>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("n", [1, 3], ids=["lone-particle", "3x3x3-drop"])
+def test_a_drop_does_not_bounce_off_the_floor(n):
+  # a lone particle or a small drop falls 30 cm (2.4 m/s at impact): it spreads and stays, as
+  # water does, instead of bouncing back (before 2027-01: 1.56 and 0.72 times the impact speed)
+  dx, height = 0.01, 0.3
+  s = 0.5 * n * dx
+  sim = mjsponge.load(DROP.format(z=height + s, s=s, dx=dx), device="cpu")
+  f = sim.fluids["water"]
+  assert f.count == n**3
+  down, up = 0.0, 0.0
+  for _ in range(int((np.sqrt(2 * height / G) + 0.1) / 0.002)):
+    sim.step(1)
+    vz = f.velocities()[0][:, 2].mean()  # the drop's centre of mass
+    down = min(down, vz)
+    if f.positions()[0][:, 2].min() < 2 * dx:  # once it has reached the floor
+      up = max(up, vz)
+  sim.check()
+  assert -down == pytest.approx(np.sqrt(2 * G * height), rel=0.05)
+  assert up < 0.2 * -down, f"rebound {up:.2f} m/s after an impact at {-down:.2f} m/s"

@@ -1,4 +1,8 @@
-"""Water pushing on MuJoCo bodies: buoyancy, righting torque, sinking, Newton's third law."""
+"""Water pushing on MuJoCo bodies: buoyancy, righting torque, sinking, Newton's third law.
+
+Every scene runs at a 2 ms MuJoCo timestep: the bodies feel the water within the step
+(`mjsponge.couplings.bodies`), so light ones float without buzzing.
+"""
 
 import mujoco
 import numpy as np
@@ -10,6 +14,9 @@ import scenes
 
 DX = 0.005
 HALF_Z = 0.0125
+DT = 0.002  # s, MuJoCo timestep of every scene here
+POOL_EXTRA = ('<config key="artificial_viscosity" value="0.05"/>'
+              '<config key="domain" value="-0.08 -0.06 -0.01 0.08 0.06 0.3"/>')
 
 
 def surface_far_from(x, xc, dx, layers):
@@ -21,19 +28,17 @@ def surface_far_from(x, xc, dx, layers):
 def floating():
   """World 0: a 2:2:1 box of density 500 dropped flat; world 1: the same box tilted by 20 degrees."""
   body = scenes.box_body("floater", "0 0 0.0545", f"0.025 0.025 {HALF_Z}", 500)
-  xml = scenes.tank(0.06, 0.04, 0.04, DX, bodies=body, timestep=0.0005,
-                    extra='<config key="artificial_viscosity" value="0.05"/>'
-                          '<config key="domain" value="-0.08 -0.06 -0.01 0.08 0.06 0.3"/>')
+  xml = scenes.tank(0.06, 0.04, 0.04, DX, bodies=body, timestep=DT, extra=POOL_EXTRA)
   sim = mjsponge.load(xml, nworld=2, device="cpu")
   q = sim.data.qpos.numpy()
   a = np.radians(20.0)
   q[1, 3:7] = [np.cos(a / 2), np.sin(a / 2), 0.0, 0.0]
   q[1, 2] += 0.006  # the tilted box's corner starts above the water too
   sim.data.qpos.assign(q)
-  sim.step(1600)  # 0.8 s to settle
+  sim.step(round(0.8 / DT))  # to settle
   samples = []
   for _ in range(8):  # then average 0.4 s
-    sim.step(100)
+    sim.step(round(0.05 / DT))
     q = sim.data.qpos.numpy()
     x = sim.fluids["water"].positions()
     sub = [(surface_far_from(x[w], q[w, 0], DX, 8) - (q[w, 2] - HALF_Z)) / (2 * HALF_Z) for w in range(2)]
@@ -54,14 +59,61 @@ def test_tilted_box_turns_upright(floating):
   assert tilt < 5.0, f"still tilted by {tilt:.1f} degrees (released at 20)"
 
 
+@pytest.fixture(scope="module")
+def light_lid():
+  """A 5 g lid (5 x 5 x 0.4 cm, density 500) on a 4 cm pool: 2 mm draught, 40 particles' mass."""
+  half_z = 0.002
+  body = scenes.box_body("lid", f"0 0 {0.04 + half_z + 0.002}", f"0.025 0.025 {half_z}", 500)
+  sim = mjsponge.load(scenes.tank(0.06, 0.04, 0.04, DX, bodies=body, timestep=DT, extra=POOL_EXTRA), device="cpu")
+  lid = sim.mj_model.body("lid").id
+  sim.step(round(0.6 / DT))  # to settle
+  draught, vz, force, surface_vz = [], [], [], []
+  for i in range(round(0.2 / DT)):  # then every step for 0.2 s
+    sim.step(1)
+    vz.append(sim.data.qvel.numpy()[0, 2])
+    force.append(sim.body_wrench()[0, lid, 2])
+    if i % 5 == 0:
+      x, v = sim.fluids["water"].positions()[0], sim.fluids["water"].velocities()[0]
+      z = sim.data.qpos.numpy()[0, 2]
+      draught.append(surface_far_from(x, 0.0, DX, 8) - (z - half_z))
+      top = (np.abs(x[:, 0]) > 0.035) & (x[:, 2] > 0.04 - DX)
+      surface_vz.append(np.sqrt(np.mean(v[top, 2] ** 2)))
+  weight = sim.mj_model.body_mass[lid] * 9.81
+  exact = sim.mj_model.body_mass[lid] / (1000.0 * 0.05 * 0.05)
+  rms = lambda a: float(np.sqrt(np.mean(np.square(a))))
+  return dict(draught=np.mean(draught), exact=exact, weight=weight, force=np.array(force), vz=rms(vz),
+              surface_vz=rms(surface_vz))
+
+
+@pytest.mark.slow
+def test_light_lid_floats_at_its_draught(light_lid):
+  # a tenth of a particle spacing is what the surface estimate resolves (0.5 ms steps: 1.54 mm)
+  d, exact = light_lid["draught"], light_lid["exact"]
+  assert abs(d - exact) < 0.1 * DX, f"draught {d * 1e3:.2f} mm, Archimedes {exact * 1e3:.2f} mm"
+  # the water carries the lid's weight on average, step by step
+  f, w = light_lid["force"], light_lid["weight"]
+  assert f.mean() == pytest.approx(w, rel=0.05), f"water holds {f.mean():.4f} N of {w:.4f} N"
+
+
+@pytest.mark.slow
+def test_light_lid_does_not_buzz(light_lid):
+  # Coupled once per step, it shook at 41 mm/s with the water's force swinging by 2.5 times its
+  # weight from step to step (0.0059 N, 12%, now); now it rides the pool's own surface motion
+  # (the pool still rings, ~5 mm/s at its surface after 0.8 s, so the lid cannot be stiller)
+  f, w = light_lid["force"], light_lid["weight"]
+  assert f.std() < 0.2 * w, f"the water's force on the lid swings by {f.std():.4f} N per step, weight {w:.4f} N"
+  assert light_lid["vz"] < light_lid["surface_vz"], (
+    f"lid {light_lid['vz'] * 1e3:.1f} mm/s, the water's surface {light_lid['surface_vz'] * 1e3:.1f} mm/s")
+
+
 @pytest.mark.slow
 def test_heavy_box_sinks_to_the_bottom():
   body = scenes.box_body("sinker", "0 0 0.058", "0.02 0.02 0.01", 2000)
-  xml = scenes.tank(0.05, 0.04, 0.04, DX, bodies=body, timestep=0.0005,
+  xml = scenes.tank(0.05, 0.04, 0.04, DX, bodies=body, timestep=DT,
                     extra='<config key="domain" value="-0.4 -0.4 -0.01 0.4 0.4 0.8"/>')
   sim = mjsponge.load(xml, device="cpu")
   z0 = sim.data.qpos.numpy()[0, 2] - 0.01
-  sim.step(1200)
+  sim.step(round(0.6 / DT))
   z_bottom = sim.data.qpos.numpy()[0, 2] - 0.01
   # SPH resolves no film thinner than a particle: the box may rest on one particle layer
   assert z0 > 0.04, "the box must start above the water"
@@ -71,7 +123,7 @@ def test_heavy_box_sinks_to_the_bottom():
 CLOSED_BOX = """
 <mujoco>
   <extension><plugin plugin="mjsponge.fluid"/></extension>
-  <option timestep="0.001" gravity="0 0 0"/>
+  <option timestep="0.002" gravity="0 0 0"/>
   <worldbody>
     <body name="box" pos="0 0 0.1">
       <freejoint/>
@@ -121,7 +173,7 @@ def test_newtons_third_law_in_a_closed_box():
   spin = np.cross(np.array([0.0, 0.0, 8.0]), x - np.array([0.0, 0.0, 0.1]))
   f.set_velocities(np.array([0.3, 0.1, 0.0]) + spin)
   p0, L0 = total_momentum(sim)
-  sim.step(200)
+  sim.step(100)
   p1, L1 = total_momentum(sim)
   box_v = sim.data.qvel.numpy()[0, :3]
   assert np.linalg.norm(box_v) > 0.05, "the water never pushed the box"

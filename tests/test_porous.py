@@ -307,9 +307,10 @@ def test_wet_weight_on_the_holder_and_squeezing_lightens_it():
 
   f_wet = settle_force(0.6)
   absorbed = sp.absorbed_mass()[0]
-  expect = (mbody + sp.mass()[0] + absorbed) * G
   assert absorbed > 0.5 * sp.volume()[0] * 0.9 * RHO * 0.5, f"the sponge kept only {absorbed:.4f} kg"
-  assert abs(f_wet - expect) < 0.05 * expect, f"holder carries {f_wet:.3f} N, expected {expect:.3f} N"
+  # weighed against the wet sponge's own weight (63 g under a 614 g holder), not the total
+  load, expect = f_wet - mbody * G, (sp.mass()[0] + absorbed) * G
+  assert abs(load - expect) < 0.05 * expect, f"holder carries {load:.3f} N of the wet sponge's {expect:.3f} N"
   # squeeze from the sides, over the whole height below the holder, to a third of the width: the
   # pores left hold less than the sponge carried, so water must leave and the holder's load falls
   mocap0 = sim.data.mocap_pos.numpy().copy()

@@ -20,13 +20,17 @@ import mjsponge
 
 ROBOTS = pathlib.Path(__file__).resolve().parents[1] / "models" / "robots"
 GRIPPER = ROBOTS / "gripper.xml"
-SCENES = ["gantry_gripper.xml", "panda_gripper.xml", "wring_rig.xml"]
+SCENES = ["gantry_gripper.xml", "panda_gripper.xml", "wring_rig.xml", "squeeze.xml", "wipe.xml"]
 # the grippers' TCP sites in each scene
 TCPS = {
   "gantry_gripper.xml": ["gripper/grip_site"],
   "panda_gripper.xml": ["gripper/grip_site"],
   "wring_rig.xml": ["west/grip_site", "east/grip_site"],
+  "squeeze.xml": ["gripper/grip_site"],
+  "wipe.xml": ["gripper/grip_site"],
 }
+# scenes whose "home" is not qpos0 (the grasp-ready or grasped pose; qpos0 is before it)
+HOME_AWAY = {"wring_rig.xml", "squeeze.xml", "wipe.xml"}
 
 # Franka Emika Panda, published modified (Craig) DH table: (a, d, alpha) of joints 1..7; flange d = 0.107
 PANDA_DH = [
@@ -123,7 +127,9 @@ def _site_in_base(m, d, site: str, base: str = "base") -> np.ndarray:
 def test_compiles_in_plain_mujoco(name):
   m = mujoco.MjModel.from_xml_path(str(ROBOTS / name))  # the mjsponge plugins are registered on import
   assert m.opt.timestep == 0.002
-  assert m.nplugin == (0 if name == "gripper.xml" else 1)  # the sponge, inert in plain MuJoCo
+  # the sponge and the water blocks, inert in plain MuJoCo
+  blocks = sum(1 for b in ET.parse(ROBOTS / name).iter("body") if b.find("plugin") is not None)
+  assert m.nplugin == blocks and (blocks == 0) == (name == "gripper.xml")
   host = _host(name)  # mjsponge.load resolves <model file="gripper.xml"> next to the scene, too
   assert host.nplugin == 0 and host.nq == m.nq and host.nu == m.nu and host.nsensor == m.nsensor
   # one gripper per TCP, each with its own actuator, force/torque sensors and pads
@@ -175,7 +181,7 @@ def test_qpos0_is_a_valid_start(name):
   for tcp in TCPS[name]:  # every gripper starts open
     prefix = tcp[: -len("grip_site")]
     assert d.sensor(prefix + "width").data[0] == pytest.approx(2 * STROKE)
-  if name != "wring_rig.xml":  # the wring rig's home holds the sponge; its qpos0 is before the grasp
+  if name not in HOME_AWAY:
     np.testing.assert_allclose(m.qpos0, m.key("home").qpos, atol=1e-7)
 
 
@@ -381,15 +387,18 @@ def test_wring_rig_holds_the_sponge_by_friction():
   ctrl[0, m.actuator("west/grip").id] = ctrl[0, m.actuator("east/grip").id] = 0.022
   sim.data.ctrl.assign(ctrl)  # close both grippers on the sponge's ends
   sim.step(60)
-  z0 = sim.sponges["sponge"].positions()[0, :, 2].mean()
+  view = sim.sponges["sponge"]
+  ends = np.abs(view.rest_positions()[0][:, 0]) > 0.045  # under the pads (x = 0.034 .. 0.056)
+  z0 = view.positions()[0][ends, 2].mean()
   ctrl[0, m.actuator("rest").id] = -0.05  # take the support away
   sim.data.ctrl.assign(ctrl)
   sim.step(60)
-  p = sim.sponges["sponge"].positions()[0]
+  p = view.positions()[0]
   qpos = sim.data.qpos.numpy()[0]
   assert np.isfinite(p).all() and np.isfinite(qpos).all()
   assert qpos[m.joint("rest").qposadr[0]] < -0.04
-  # free fall would have taken it down by centimetres; the pads hold it within a millimetre
-  assert abs(p[:, 2].mean() - z0) < 1e-3
+  # free fall would have taken it down by centimetres; the pads hold its ends within a millimetre
+  # (the wet sponge's middle sags between them under its 0.11 kg)
+  assert abs(p[ends, 2].mean() - z0) < 1e-3
   top = m.body_pos[m.body("rest").id][2] + qpos[m.joint("rest").qposadr[0]] + m.geom("rest_top").size[2]
   assert p[:, 2].min() > top + 0.02

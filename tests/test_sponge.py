@@ -332,9 +332,10 @@ def test_holder_carries_the_sponge():
   sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_hang.xml"), device="cpu")
   view = sim.sponges["sponge"]
   sim.step(250)
-  weight = (sim.mj_model.body_mass[1] + view.mass()[0]) * 9.81
-  force = sim.data.actuator_force.numpy()[0, 0]
-  assert force == pytest.approx(weight, rel=0.03)
+  # weighed against the sponge's own weight (6 g under a 65 g holder), not the total
+  weight = view.mass()[0] * 9.81
+  load = sim.data.actuator_force.numpy()[0, 0] - sim.mj_model.body_mass[1] * 9.81
+  assert load == pytest.approx(weight, rel=0.05), f"the holder carries {load:.4f} N of the sponge's {weight:.4f} N"
   assert abs(sim.body_wrench()[0, 1, 0]) < 0.01 * weight
   pinned = sim.sponge_model.pinned
   v = view.velocities()
@@ -342,6 +343,49 @@ def test_holder_carries_the_sponge():
   view.set_velocities(v)
   sim.step(1)  # the first step after the push (the sponge then rings about the holder)
   assert sim.body_wrench()[0, 1, 0] > 0.2 * weight, "the holder does not feel the push"
+
+
+LIGHT_HOLDER = """
+<mujoco model="light_holder">
+  <extension><plugin plugin="mjsponge.sponge"/></extension>
+  <option timestep="0.002"/>
+  <worldbody>
+    <body name="holder" pos="0 0 0.1">
+      <joint name="lift" type="slide" axis="0 0 1" damping="5"/>
+      <geom name="holder" type="box" size="0.035 0.035 0.006" mass="0.005"/>
+    </body>
+    <body name="sponge" pos="0 0 0.07">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="0.03 0.03 0.03"/><config key="spacing" value="0.01"/>
+        <config key="density" value="60"/><config key="pin" value="holder"/><config key="damping" value="5"/>
+      </plugin>
+    </body>
+  </worldbody>
+  <actuator><position name="lift" joint="lift" kp="2000"/></actuator>
+</mujoco>"""
+
+
+@pytest.mark.slow
+def test_light_holder_carries_a_sponge_twice_its_mass():
+  # a 5 g holder on a servo-held slide and an 11 g sponge pinned under it, at a 2 ms step: with
+  # the holder's impulses handed over once per step it rang at +-7.5 N and threw nodes at 14 m/s
+  sim = mjsponge.load(LIGHT_HOLDER, device="cpu")
+  view = sim.sponges["sponge"]
+  holder = sim.mj_model.body("holder")
+  assert view.mass()[0] > 2 * holder.mass[0]
+  sim.step(200)  # 0.4 s to settle
+  force, speed, node_speed = [], [], []
+  for _ in range(50):
+    sim.step(1)
+    force.append(sim.data.actuator_force.numpy()[0, 0])
+    speed.append(sim.data.qvel.numpy()[0, 0])
+    node_speed.append(np.abs(view.velocities()[0]).max())
+  weight = view.mass()[0] * 9.81
+  load = np.array(force) - holder.mass[0] * 9.81
+  assert load.mean() == pytest.approx(weight, rel=0.02), f"the holder carries {load.mean():.4f} N of {weight:.4f} N"
+  assert load.std() < 0.01 * weight, f"the load swings by {load.std():.5f} N"
+  assert np.sqrt(np.mean(np.square(speed))) < 1e-3, "the holder is not at rest"
+  assert max(node_speed) < 1e-3, f"sponge nodes still move at {max(node_speed):.4f} m/s"
 
 
 @pytest.mark.slow

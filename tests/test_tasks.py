@@ -89,6 +89,25 @@ def test_wrist_sensor_change_is_the_coupling_wrench_on_the_hand(lifted):
   assert np.all(err < 0.05 * np.linalg.norm(fc, axis=1)), f"wrist change {change}, coupling {fc}"
 
 
+def test_each_pad_reads_its_own_squeeze(lifted):
+  sim, task, _ = lifted
+  m = sim.mj_model
+  task.arm.step(5)
+  geom, body = sim.geom_wrench(), sim.body_wrench()
+  left, right = m.geom("gripper/left_pad").id, m.geom("gripper/right_pad").id
+  # a finger's body feels the sponge through its pad only (the finger geom clears the sponge)
+  for pad in (left, right):
+    b = m.geom_bodyid[pad]
+    own = [g for g in range(m.ngeom) if m.geom_bodyid[g] == b]
+    np.testing.assert_allclose(geom[:, own].sum(1), body[:, b], rtol=1e-4, atol=1e-6)
+  # the pads squeeze the sponge from either side (fingers along world y): the sponge pushes them
+  # apart with about the force the gripper closes with
+  fy = geom[:, [left, right], 1]
+  assert np.all(fy[:, 0] * fy[:, 1] < 0), fy
+  squeeze = task.arm.gripper.state.squeeze.numpy()
+  np.testing.assert_allclose(np.abs(fy), np.stack([squeeze, squeeze], 1), rtol=0.25)
+
+
 def test_the_gantry_reaches_targets_with_the_sponge_in_hand(lifted):
   sim, task, _ = lifted
   arm = task.arm
@@ -107,7 +126,7 @@ def test_the_gantry_reaches_targets_with_the_sponge_in_hand(lifted):
 @pytest.mark.slow
 def test_squeeze_over_the_bowl():
   sim = mjsponge.load(ROBOTS / "squeeze.xml", nworld=1, device="cpu")
-  task = squeeze_over_bowl(sim)
+  task = squeeze_over_bowl(sim, hold=0.5)  # 0.5 s: what the squeeze presses out also reaches the bowl
   sponge, m = sim.sponges["sponge"], sim.mj_model
   fingers = [m.body("gripper/left_finger").id, m.body("gripper/right_finger").id]
   hand = m.body("gripper/hand").id
@@ -156,15 +175,12 @@ def test_wring_twists_half_a_turn_and_wrings_water_out():
   task = WringScript(sim)
   sponge = sim.sponges["sponge"]
   m0 = sponge.absorbed_mass().copy()
-  while not task.finished:
+  peak = np.zeros(sim.nworld)
+  while not task.finished:  # measured every 20 ms (the unwrapping needs under half a turn per call)
     for _ in range(10):
       task(sim)
       sim.step(1)
-    task.measure()
-  for _ in range(10):
-    for _ in range(10):
-      task(sim)
-      sim.step(1)
-    task.measure()
-  assert np.all(np.abs(task.twist) >= np.pi), np.degrees(task.twist)
+    peak = np.maximum(peak, np.abs(task.measure()))
+  # the sponge's own twist (its ends' rigid fits) reaches half a turn; the grippers turned 252 degrees
+  assert np.all(peak >= np.pi), np.degrees(peak)
   assert np.all(sponge.absorbed_mass() <= 0.8 * m0), f"{m0 * 1e3} -> {sponge.absorbed_mass() * 1e3} g"

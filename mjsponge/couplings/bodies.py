@@ -124,11 +124,16 @@ def make_motion(mjm: mujoco.MjModel, nworld: int, device) -> BodyMotion:
   )
 
 
-import os
-DRIFT_RATE = wp.constant(float(os.environ.get('DRIFT_RATE', '0.3')))
+# Running mean of the rest of the scene's push, per step: a servo that swings the push from one
+# step to the next (period 2) leaves a third of it in the mean at 0.5 (the 5 g holder of
+# tests/test_sponge.py then settles), a seventh at 0.25 (chosen), all of it at 1 (the 5 g holder
+# rings at +-0.18 N). Measured 2026-12-17, CPU.
+DRIFT_RATE = wp.constant(0.25)
 
 
-BLEED = wp.constant(float(os.environ.get('BLEED', '0.25')))
+# Share of the gap between the substeps' path and MuJoCo's pose closed per step (the rest carries
+# over, so the colliders never jump)
+BLEED = wp.constant(0.25)
 
 
 @wp.func
@@ -146,10 +151,13 @@ def _angle(r: wp.mat33):
 def _rotvec(r: wp.mat33):
   """The rotation vector (axis times angle) of rotation r."""
   q = wp.quat_from_matrix(r)
-  axis = wp.vec3(0.0)
-  angle = float(0.0)
-  wp.quat_to_axis_angle(q, axis, angle)
-  return axis * angle
+  if q[3] < 0.0:
+    q = -q
+  v = wp.vec3(q[0], q[1], q[2])
+  s = wp.length(v)
+  if s < 1.0e-12:
+    return v * 2.0
+  return v * (2.0 * wp.atan2(s, q[3]) / s)
 
 
 @wp.func
@@ -219,9 +227,13 @@ def begin_motion(
   if n > 0 and _dynamic(mobility, b):
     e = path_com[worldid, b] - com
     roff = path_rot[worldid, b] @ wp.transpose(rot0)
-    reach = dt * (wp.length(v0 - v_start[worldid, b]) + wp.length(v0)) + 1.0e-6
-    if wp.length(e) > reach or _angle(roff) > dt * (wp.length(omega) + wp.length(wp.spatial_bottom(v_start[worldid, b]))) + 1.0e-4:
-      e = wp.vec3(0.0)  # moved by hand (a qpos write): no gap to close
+    # a gap far beyond what a step's velocity change explains: the body was moved by hand (a qpos
+    # write), and the path starts afresh from MuJoCo's pose
+    dv = v0 - v_start[worldid, b]
+    reach = dt * (wp.length(wp.spatial_top(dv)) + wp.length(vcom)) + 1.0e-4
+    turn = dt * (wp.length(wp.spatial_bottom(dv)) + wp.length(omega)) + 1.0e-3
+    if wp.length(e) > reach or _angle(roff) > turn:
+      e = wp.vec3(0.0)
       roff = wp.identity(3, dtype=float)
   bleed_out[worldid, b] = wp.spatial_vector(e, _rotvec(roff)) * (-BLEED / dt)
   drift[worldid, b] = est

@@ -10,12 +10,17 @@ One world of the simulation, sampled once per frame (time code k = frame k):
                          widths = the particle spacing; a particle inside a sponge's surface
                          (hide_absorbed: the sponge shows that water as its colour) or outside
                          the water's domain or not finite gets width 0, so the count stays fixed
+  /World/WaterSurface/water  UsdGeom.Mesh (water="surface" or "both", `pip install mjsponge[hq]`):
+                         the free surface of all the shown particles, reconstructed per frame by
+                         splashsurf (mjsponge.render.surface); its topology changes from frame to
+                         frame, so points, faceVertexCounts, faceVertexIndices and normals are all
+                         time-sampled
   /World/Bodies/<name>   UsdGeom.Xform per body with geoms, posed from MuJoCo Warp's xpos/xquat
                          (as of the last step's kinematics, as the renderer draws them); its geoms
                          below it as Cube (box, scaled; a plane is a large thin one), Sphere
                          (ellipsoid: scaled), Capsule, Cylinder and Mesh prims
   /World/Cameras/<name>  UsdGeom.Camera per MJCF camera (same axes: looks along -z, y up)
-  /World/Looks           UsdPreviewSurface materials (foam, water, one per geom colour)
+  /World/Looks           UsdPreviewSurface materials (foam, water, water_surface, one per geom colour)
 Metres, Z up, timeCodesPerSecond = the frame rate. pxr is imported here only, when used.
 """
 
@@ -34,6 +39,7 @@ INFINITE_PLANE = 20.0  # m, half extent a plane of size 0 (infinite in MuJoCo) i
 PLANE_THICKNESS = 1e-3  # m, half thickness of the box a plane is written as, below its surface
 VISIBLE_GROUPS = (0, 1, 2)  # geom groups MuJoCo's viewer shows by default; others become guides
 WATER_RGB = (0.22, 0.48, 0.90)
+WATER_MODES = ("points", "surface", "both")
 DEFAULT_GEOM_RGBA = (0.5, 0.5, 0.5, 1.0)  # MuJoCo's: a geom with it and a material shows the material's
 SUFFIXES = (".usda", ".usdc", ".usd")
 
@@ -93,14 +99,30 @@ class UsdRecorder:
     hide_absorbed: give the water inside a sponge's deformed surface width 0 (it is part of the
       sponge's look, and those near its faces would poke through it).
     bodies, cameras: write the MuJoCo bodies' geoms and the MJCF cameras.
+    water: "points" (each particle, UsdGeom.Points per block), "surface" (the reconstructed free
+      surface, one UsdGeom.Mesh; needs pysplashsurf) or "both".
+    surface: options for `mjsponge.render.surface.reconstruct_surface` (iso, cell,
+      smoothing_iters, decimate); spacing and support are the fluid's.
 
   Attributes: frames (samples recorded), stage (the Usd.Stage), paths ({"sponges"|"water"|
-  "bodies"|"cameras": {mjsponge or MuJoCo name: prim path}}).
+  "bodies"|"cameras": {mjsponge or MuJoCo name: prim path}, "water_surface": {"water": prim path}}).
   """
 
   def __init__(self, sim, path, world: int = 0, fps: float = 30.0, *, hide_absorbed: bool = True,
-               bodies: bool = True, cameras: bool = True):
+               bodies: bool = True, cameras: bool = True, water: str = "points", surface: Optional[dict] = None):
     self._gf, self._sdf, tf, usd, self._geom, self._shade, self._vt = require_pxr()
+    if water not in WATER_MODES:
+      raise ValueError(f"USD export: water must be one of {', '.join(WATER_MODES)}, got {water!r}")
+    self._surface_options = dict(surface or {})
+    if water != "points":
+      from . import surface as surface_mod  # pylint: disable=import-outside-toplevel
+
+      surface_mod.require_splashsurf()  # before anything is built: a missing package is told at once
+      unknown = set(self._surface_options) - {"iso", "cell", "smoothing_iters", "decimate"}
+      if unknown:
+        raise ValueError(f"USD export: unknown surface options {', '.join(sorted(unknown))}")
+      self._reconstruct = surface_mod.reconstruct_surface
+    self.water = water
     from ..viewer import _Absorbed, _check_world, _SpongeMesh  # pylint: disable=import-outside-toplevel
 
     if not fps > 0 or not math.isfinite(fps):
@@ -127,7 +149,7 @@ class UsdRecorder:
     layer = stage.GetRootLayer()
     layer.documentation = f"mjsponge export of {getattr(sim, 'source', 'a simulation')}, world {self.world}"
     self._names = lambda: _Names(tf)
-    self.paths = {"sponges": {}, "water": {}, "bodies": {}, "cameras": {}}
+    self.paths = {"sponges": {}, "water": {}, "water_surface": {}, "bodies": {}, "cameras": {}}
     self._materials = {}
     self._looks = "/World/Looks"
     self._define_sponges(_SpongeMesh)
@@ -219,51 +241,100 @@ class UsdRecorder:
     UsdGeom, Vt = self._geom, self._vt
     names = self._names()
     self._water = []
+    self._water_surface = None
     fm = self.sim.water_model
     if fm is None or not self.sim.fluids:
       return
-    UsdGeom.Scope.Define(self.stage, "/World/Water")
-    water = self._material("water", WATER_RGB, opacity=0.5, roughness=0.05, ior=1.33)
     p = fm.params
     self._domain = (np.asarray(p.lo, dtype=np.float32), np.asarray(p.hi, dtype=np.float32))
     self._spacing = float(fm.spacing)
-    for name, view in self.sim.fluids.items():
-      path = f"/World/Water/{names(name)}"
-      pts = UsdGeom.Points.Define(self.stage, path)
-      pts.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
-      pts.CreateWidthsAttr()
-      pts.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.arange(view.count, dtype=np.int64)))
-      api = UsdGeom.PrimvarsAPI(pts)
+    self._support = float(p.h)
+    if self.water in ("points", "both"):
+      UsdGeom.Scope.Define(self.stage, "/World/Water")
+      water = self._material("water", WATER_RGB, opacity=0.5, roughness=0.05, ior=1.33)
+      for name, view in self.sim.fluids.items():
+        path = f"/World/Water/{names(name)}"
+        pts = UsdGeom.Points.Define(self.stage, path)
+        pts.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+        pts.CreateWidthsAttr()
+        pts.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.arange(view.count, dtype=np.int64)))
+        api = UsdGeom.PrimvarsAPI(pts)
+        api.CreatePrimvar("displayColor", self._sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.constant).Set(
+          Vt.Vec3fArray.FromNumpy(np.asarray([WATER_RGB], dtype=np.float32)))
+        pts.GetPrim().SetCustomDataByKey("mjsponge:fluid", name)
+        self._bind(pts.GetPrim(), water)
+        self._water.append((view, pts))
+        self.paths["water"][name] = path
+    if self.water in ("surface", "both"):
+      # one mesh for all blocks: they are one liquid (one material), and where their particles
+      # mix, surfaces of their own would cross inside the water and refract twice
+      UsdGeom.Scope.Define(self.stage, "/World/WaterSurface")
+      path = "/World/WaterSurface/water"
+      mesh = UsdGeom.Mesh.Define(self.stage, path)
+      mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # already smoothed; normals written
+      mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)  # splashsurf winds it outwards
+      mesh.CreateDoubleSidedAttr(False)
+      mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+      api = UsdGeom.PrimvarsAPI(mesh)
       api.CreatePrimvar("displayColor", self._sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.constant).Set(
         Vt.Vec3fArray.FromNumpy(np.asarray([WATER_RGB], dtype=np.float32)))
-      pts.GetPrim().SetCustomDataByKey("mjsponge:fluid", name)
-      self._bind(pts.GetPrim(), water)
-      self._water.append((view, pts))
-      self.paths["water"][name] = path
+      mesh.GetPrim().SetCustomDataByKey("mjsponge:fluids", ",".join(self.sim.fluids))
+      # clear and refractive: a closed surface, unlike the points, can be rendered as a volume of water
+      self._bind(mesh.GetPrim(), self._material("water_surface", WATER_RGB, opacity=0.1, roughness=0.02, ior=1.33))
+      self._water_surface = mesh
+      self.paths["water_surface"]["water"] = path
 
-  def _record_water(self, t):
-    Vt = self._vt
-    if not self._water:
-      return
+  def _shown_water(self):
+    """[(name, x (n, 3) float32 positions, shown (n,) bool)] per block (sim.fluids' order): the
+    particles drawn this frame."""
     outside = self._absorbed.outside_mask() if self._absorbed is not None else None
     lo, hi = self._domain
-    for view, pts in self._water:
+    out = []
+    for name, view in self.sim.fluids.items():
       x = _row(view.positions(backend="warp"), self.world).astype(np.float32)
       shown = np.isfinite(x).all(axis=1)
       shown &= (x >= lo).all(axis=1) & (x <= hi).all(axis=1)
       if outside is not None:
         shown &= outside[view.block.start : view.block.stop]
-      # hidden ones keep their slot (fixed count, stable ids) at a finite place, at width 0
-      x = np.where(shown[:, None], x, np.clip(np.nan_to_num(x), lo, hi))
-      w = np.where(shown, self._spacing, 0.0).astype(np.float32)
-      pts.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(x), t)
-      pts.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
-      if shown.any():
-        r = 0.5 * self._spacing
-        ext = np.stack([x[shown].min(0) - r, x[shown].max(0) + r])
-      else:
-        ext = np.stack([x.min(0), x.max(0)]) if len(x) else np.zeros((2, 3), np.float32)
-      pts.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(ext.astype(np.float32)), t)
+      out.append((name, x, shown))
+    return out
+
+  def _record_water(self, t):
+    if self.sim.water_model is None or not self.sim.fluids:
+      return
+    blocks = self._shown_water()
+    for (_, x, shown), (_, pts) in zip(blocks, self._water):
+      self._record_points(pts, x, shown, t)
+    if self._water_surface is not None:
+      x = np.concatenate([x[shown] for _, x, shown in blocks])
+      v, tri, n = self._reconstruct(x, self._spacing, self._support, normals=True, **self._surface_options)
+      self._record_surface(v, tri, n, t)
+
+  def _record_points(self, pts, x, shown, t):
+    Vt = self._vt
+    lo, hi = self._domain
+    # hidden ones keep their slot (fixed count, stable ids) at a finite place, at width 0
+    x = np.where(shown[:, None], x, np.clip(np.nan_to_num(x), lo, hi))
+    w = np.where(shown, self._spacing, 0.0).astype(np.float32)
+    pts.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(x), t)
+    pts.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(w), t)
+    if shown.any():
+      r = 0.5 * self._spacing
+      ext = np.stack([x[shown].min(0) - r, x[shown].max(0) + r])
+    else:
+      ext = np.stack([x.min(0), x.max(0)]) if len(x) else np.zeros((2, 3), np.float32)
+    pts.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(ext.astype(np.float32)), t)
+
+  def _record_surface(self, v, tri, n, t):
+    Vt, mesh = self._vt, self._water_surface
+    # every attribute at every sample, an empty frame too: a renderer holds a missing sample's
+    # neighbour, which would pair one frame's indices with another's points
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(v), t)
+    mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(n), t)
+    mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(len(tri), 3, dtype=np.int32)), t)
+    mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(tri.ravel()), t)
+    ext = np.stack([v.min(0), v.max(0)]) if len(v) else np.zeros((2, 3), np.float32)
+    mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(ext.astype(np.float32)), t)
 
   # --- bodies ------------------------------------------------------------------------------
 
@@ -475,7 +546,7 @@ def export_usd(sim, path, seconds: Optional[float] = None, fps: float = 30.0, co
   Args:
     control: called as control(sim) before every MuJoCo step (as in write_video).
     on_frame: called as on_frame(sim, k) after frame k is recorded.
-    **options: for `UsdRecorder` (hide_absorbed, bodies, cameras).
+    **options: for `UsdRecorder` (hide_absorbed, bodies, cameras, water, surface).
   """
   from tqdm import tqdm  # pylint: disable=import-outside-toplevel
 

@@ -210,6 +210,11 @@ def fluid_forces(
   # walls: viscous friction, implicit so that large viscosity stays stable. As between particles,
   # the artificial viscosity acts only on approach (it is no physical friction), so slip stays free.
   nu_art = mat.alpha * mat.c * hs / 10.0
+  # Impact: the wall stops approach at the first layer's rest distance (dx/2), inelastically. A
+  # particle short of neighbours (spray, small drops) reaches rest density only much closer in
+  # (a lone one at ~0.2 dx), where psi and Tait's law make the wall far too stiff for the acoustic
+  # substep: one substep's kick threw drops back at up to 1.5 times their impact speed.
+  d_rest = 0.5 * wp.pow(m / mat.rho0, 1.0 / 3.0)
   for cid in range(ncollider):
     s = collider_sdf(colliders, poses_now, worldid, cid, xi, h)
     if s[0] < h:
@@ -223,7 +228,10 @@ def fluid_forces(
         nu_n += nu_art
       kn = -10.0 * nu_n * table_lookup(walls.visc_n, walls.d0, walls.step, s[0])
       kt = -10.0 * mat.nu * table_lookup(walls.visc_t, walls.d0, walls.step, s[0])
-      rel_new = nrm * (rn / (1.0 + kn * dt)) + rt / (1.0 + kt * dt)
+      rn_new = rn / (1.0 + kn * dt)
+      if rn_new < 0.0:  # approach ends at d_rest this substep (speculative contact)
+        rn_new = wp.max(rn_new, wp.min(-(s[0] - d_rest) / dt, 0.0))
+      rel_new = nrm * rn_new + rt / (1.0 + kt * dt)
       dv = rel_new - rel
       v += dv
       add_body_impulse(colliders, poses_now, worldid, cid, xi, -m * dv, body_impulse_out)

@@ -33,7 +33,7 @@
   <worldbody>
     <light pos="0 -0.5 1.5" dir="0 0.3 -1"/>
     <geom name="floor" type="plane" size="1 1 0.01" rgba="0.8 0.8 0.8 1"/>
-    <camera name="task" pos="0.42 -0.55 0.72" xyaxes="0.7948 0.6069 0 -0.2062 0.2700 0.9405"/>
+    <camera name="task" pos="0.25 -0.35 0.62" xyaxes="0.8137 0.5812 0 -0.2026 0.2837 0.9373"/>
 
     <body name="table" pos="0 0 0.38">
       <geom name="table_top" type="box" size="0.35 0.3 0.02" rgba="0.6 0.45 0.3 1"/>

@@ -16,7 +16,7 @@
    The hands' centres of mass lie on the twist axes, so gravity puts no torque on the hinges;
    the rest is counterbalanced (gravcomp 1). A basin on the bed (site "basin") catches the water
    wrung out; it holds a little water from the start (body "water", the scene's fluid material);
-   low walls around the floor ("tub") keep spray inside the fluid's domain.
+   15 cm splash guards around the floor ("tub") keep spray inside the fluid's domain.
    Sensors: west/wrist_force, west/wrist_torque,
    east/wrist_force, east/wrist_torque, west/width, east/width. -->
 <mujoco model="wring_rig">
@@ -98,11 +98,11 @@
       <geom name="basin_wall3" type="box" pos="0 0.045 0.02" size="0.09 0.005 0.015" rgba="0.85 0.85 0.9 0.5"/>
       <site name="basin" type="box" pos="0 0 0.02" size="0.09 0.04 0.015" rgba="0 0 0 0"/>
     </body>
-    <!-- low walls around the floor under the rig keep spray in the fluid's domain -->
-    <geom name="tub_wall0" type="box" pos="-0.305 0 0.025" size="0.005 0.2 0.025" rgba="0.7 0.7 0.75 0.3"/>
-    <geom name="tub_wall1" type="box" pos="0.305 0 0.025" size="0.005 0.2 0.025" rgba="0.7 0.7 0.75 0.3"/>
-    <geom name="tub_wall2" type="box" pos="0 -0.205 0.025" size="0.31 0.005 0.025" rgba="0.7 0.7 0.75 0.3"/>
-    <geom name="tub_wall3" type="box" pos="0 0.205 0.025" size="0.31 0.005 0.025" rgba="0.7 0.7 0.75 0.3"/>
+    <!-- splash guards around the floor under the rig keep spray in the fluid's domain -->
+    <geom name="tub_wall0" type="box" pos="-0.305 0 0.075" size="0.005 0.2 0.075" rgba="0.7 0.7 0.75 0.3"/>
+    <geom name="tub_wall1" type="box" pos="0.305 0 0.075" size="0.005 0.2 0.075" rgba="0.7 0.7 0.75 0.3"/>
+    <geom name="tub_wall2" type="box" pos="0 -0.205 0.075" size="0.31 0.005 0.075" rgba="0.7 0.7 0.75 0.3"/>
+    <geom name="tub_wall3" type="box" pos="0 0.205 0.075" size="0.31 0.005 0.075" rgba="0.7 0.7 0.75 0.3"/>
     <!-- a little water already in the basin: the scene's fluid material (the pores' water takes it) -->
     <body name="water" pos="-0.07 0 0.03">
       <plugin plugin="mjsponge.fluid">
