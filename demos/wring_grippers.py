@@ -1,7 +1,9 @@
 """Two grippers grasp the ends of a saturated sponge and wring it, each turning by 126 degrees
 (models/robots/wring_rig.xml; mjsponge.robots.scripts.WringScript).
 
-Prints the sponge's own twist (rigid fits of its two ends) and the water it holds.
+Prints the sponge's own twist (rigid fits of its two ends) and the water it holds. The twist
+peaks at about 200 degrees as the turn ends (0.95 s); held longer, the twisted wet sponge slips
+in the pads, unwinds and flings drops out of the rig.
 Usage: python demos/wring_grippers.py [--seconds S] [--out FILE] [--width W --height H] [--nworld N] [--device D]
 """
 
@@ -32,4 +34,4 @@ def control(sim):
 
 
 if __name__ == "__main__":
-  sys.exit(run(__doc__, "robots/wring_rig.xml", 1.2, "task", control=control, setup=setup))
+  sys.exit(run(__doc__, "robots/wring_rig.xml", 1.0, "task", control=control, setup=setup))

@@ -28,7 +28,7 @@
   <worldbody>
     <light pos="0 -0.5 1.5" dir="0 0.3 -1"/>
     <geom name="floor" type="plane" size="1 1 0.01" rgba="0.8 0.8 0.8 1"/>
-    <camera name="task" pos="0.12 -0.36 0.58" xyaxes="0.9487 0.3162 0 -0.1277 0.3831 0.9148"/>
+    <camera name="task" pos="0.26 -0.16 0.52" xyaxes="0.5711 0.8209 0 -0.3000 0.2087 0.9308"/>
     <geom name="table_top" type="box" pos="0 0 0.38" size="0.35 0.3 0.02" rgba="0.6 0.45 0.3 1"/>
     <!-- a lip along the table's edges: spray that bounces off the bowl stays on the table, inside
          the fluid's domain (drops bounce off solids nearly elastically) -->
