@@ -1,9 +1,12 @@
 """Records the golden states the refactor is checked against: each shipped scene, 50 MuJoCo
 steps on the CPU. Run from the repository root: `python tests/golden/record.py [out_dir]`.
 
-The states in tests/data/golden were recorded on 2026-12-15, before the Model/State split;
-`tests/test_golden.py` compares the current code with them. Record again (and say why in the
-commit) when a change of the physics is meant to move them.
+The states in tests/data/golden were first recorded on 2026-12-15, before the Model/State split,
+and again on 2026-12-17 after changes meant to move them: bodies that move within the step,
+drops that stick to walls, the fluid grid that fits its box, the surface stiffness factor and
+the float32 displacement carry of the sponge. `tests/test_golden.py` compares the current code
+with them. Record again (and say why in the commit) when a change of the physics is meant to
+move them.
 """
 
 import os
