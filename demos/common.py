@@ -50,3 +50,22 @@ def run(doc: str, scene: str, seconds: float, camera, control=None, setup=None) 
   absorbed = ", ".join(f"'{n}' {v.absorbed_mass().mean() * 1e3:.1f} g" for n, v in sim.sponges.items())
   print(f"wrote {', '.join(paths)}: {sim.time:.2f} s simulated in {wall:.0f} s; water held: {absorbed or 'none'}")
   return 0
+
+
+def scripted(make_task, report):
+  """setup(sim) and control(sim) for `run` that drive the ScriptedTask `make_task(sim)` and call
+  `report(sim)` (a line to print) whenever a phase ends."""
+  state = {}
+
+  def setup(sim):
+    state["task"] = make_task(sim)
+
+  def control(sim):
+    task = state["task"]
+    phase = task.phase
+    task(sim)
+    if task.phase != phase:
+      print(f"  {report(sim)}", file=sys.stderr)
+
+  return setup, control
+

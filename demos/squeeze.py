@@ -7,23 +7,14 @@ Usage: python demos/squeeze.py [--seconds S] [--out FILE] [--width W --height H]
 
 import sys
 
-from common import run
+from common import run, scripted
 from mjsponge.robots.scripts import squeeze_over_bowl
 
-_task = {}
-
-
-def setup(sim):
-  _task["t"] = squeeze_over_bowl(sim, verbose=True)
-
-
-def control(sim):
-  task, phase = _task["t"], _task["t"].phase
-  task(sim)
-  if task.phase != phase:
-    print(f"  sponge holds {sim.sponges['sponge'].absorbed_mass().mean() * 1e3:.0f} g, "
-          f"bowl {sim.water_in_site('bowl').mean() * 1e3:.0f} g", file=sys.stderr)
-
+setup, control = scripted(
+  lambda sim: squeeze_over_bowl(sim, verbose=True),
+  lambda sim: f"sponge holds {sim.sponges['sponge'].absorbed_mass().mean() * 1e3:.0f} g, "
+              f"bowl {sim.water_in_site('bowl').mean() * 1e3:.0f} g",
+)
 
 if __name__ == "__main__":
   sys.exit(run(__doc__, "robots/squeeze.xml", 1.6, "task", control=control, setup=setup))

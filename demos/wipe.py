@@ -7,23 +7,14 @@ Usage: python demos/wipe.py [--seconds S] [--out FILE] [--width W --height H] [-
 
 import sys
 
-from common import run
+from common import run, scripted
 from mjsponge.robots.scripts import wipe_puddle
 
-_task = {}
-
-
-def setup(sim):
-  _task["t"] = wipe_puddle(sim, verbose=True)
-
-
-def control(sim):
-  task, phase = _task["t"], _task["t"].phase
-  task(sim)
-  if task.phase != phase:
-    print(f"  sponge holds {sim.sponges['sponge'].absorbed_mass().mean() * 1e3:.1f} g, "
-          f"tray {sim.water_in_site('tray').mean() * 1e3:.1f} g", file=sys.stderr)
-
+setup, control = scripted(
+  lambda sim: wipe_puddle(sim, verbose=True),
+  lambda sim: f"sponge holds {sim.sponges['sponge'].absorbed_mass().mean() * 1e3:.1f} g, "
+              f"tray {sim.water_in_site('tray').mean() * 1e3:.1f} g",
+)
 
 if __name__ == "__main__":
   sys.exit(run(__doc__, "robots/wipe.xml", 2.4, "task", control=control, setup=setup))
