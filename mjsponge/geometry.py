@@ -52,7 +52,7 @@ class Colliders:
   friction: wp.array(dtype=float)  # sliding friction
   # (nworld, ncollider) the impulses (N s; torque about the body's com) the water and the
   # sponges gave each collider so far this step: the per-geom force readout
-  # (`Simulation.geom_wrench`); a (1, 1) placeholder until the simulation sizes it
+  # (`Simulation.geom_wrench`); (1, 1) until the simulation sizes it
   impulse: wp.array2d(dtype=wp.spatial_vector)
 
 

@@ -550,17 +550,9 @@ def export_usd(sim, path, seconds: Optional[float] = None, fps: float = 30.0, co
   """
   from tqdm import tqdm  # pylint: disable=import-outside-toplevel
 
-  from .video import frame_steps  # pylint: disable=import-outside-toplevel
+  from .video import frame_plan  # pylint: disable=import-outside-toplevel
 
-  if (seconds is None) == (frames is None):
-    raise ValueError("give exactly one of seconds and frames")
-  steps, rate = frame_steps(sim.timestep, fps)
-  if frames is None:
-    if not seconds > 0:
-      raise ValueError(f"seconds must be positive, got {seconds}")
-    frames = max(1, round(seconds * fps))
-  if isinstance(frames, bool) or int(frames) != frames or frames < 1:
-    raise ValueError(f"frames must be a positive integer, got {frames!r}")
+  frames, steps, rate = frame_plan(sim.timestep, fps, seconds, frames)
   rec = UsdRecorder(sim, path, world=world, fps=rate, **options)
   with tqdm(total=int(frames), unit="frame", desc="exporting", disable=not progress, dynamic_ncols=True) as bar:
     for k in range(int(frames)):

@@ -59,6 +59,21 @@ def frame_steps(timestep: float, fps: float) -> tuple:
   return steps, 1.0 / (steps * timestep)
 
 
+def frame_plan(timestep: float, fps: float, seconds=None, frames=None) -> tuple:
+  """(frames, MuJoCo steps between frames, real-time frame rate) for a clip given by exactly one
+  of `seconds` and `frames`."""
+  if (seconds is None) == (frames is None):
+    raise ValueError("give exactly one of seconds and frames")
+  steps, rate = frame_steps(timestep, fps)
+  if frames is None:
+    if not seconds > 0:
+      raise ValueError(f"seconds must be positive, got {seconds}")
+    frames = max(1, round(seconds * fps))
+  if isinstance(frames, bool) or int(frames) != frames or frames < 1:
+    raise ValueError(f"frames must be a positive integer, got {frames!r}")
+  return int(frames), steps, rate
+
+
 def tile(images: np.ndarray, columns: Optional[int] = None) -> np.ndarray:
   """(n, H, W, 3) -> one image with the n images on a grid (row-major, black where none)."""
   n, h, w, c = images.shape
@@ -115,16 +130,7 @@ def write_video(
   import mediapy  # pylint: disable=import-outside-toplevel
   from tqdm import tqdm  # pylint: disable=import-outside-toplevel
 
-  if (seconds is None) == (frames is None):
-    raise ValueError("give exactly one of seconds and frames")
-  steps, rate = frame_steps(sim.timestep, fps)
-  if frames is None:
-    if not seconds > 0:
-      raise ValueError(f"seconds must be positive, got {seconds}")
-    frames = max(1, round(seconds * fps))
-  if isinstance(frames, bool) or int(frames) != frames or frames < 1:
-    raise ValueError(f"frames must be a positive integer, got {frames!r}")
-  frames = int(frames)
+  frames, steps, rate = frame_plan(sim.timestep, fps, seconds, frames)
   r = renderer or Renderer(sim, camera, width, height, **render_options)
   if separate:
     paths = world_paths(path, sim.nworld)
