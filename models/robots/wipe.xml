@@ -1,8 +1,8 @@
 <!-- The gantry gripper (gantry.xml) wipes a puddle off a table with a dry sponge (demos/wipe.py).
 
    The sponge (3 x 4 x 3 cm, 5 mm lattice, dry) rests on the table at x = -0.1 m, away from the
-   puddle. The puddle (6 x 4 x 1 cm of water at 5 mm spacing, 24 g, twice the sponge's 12 cm^2
-   footprint) lies in a tray on the table, x = 0.015 .. 0.085 m, y = -0.03 .. 0.03 m inside,
+   puddle. The puddle (6.2 x 4.2 x 1 cm of water, 192 particles at about 5 mm, 24 g, over twice the
+   sponge's 12 cm^2 footprint) lies in a tray on the table, x = 0.015 .. 0.085 m, y = -0.03 .. 0.03 m inside,
    walls 12 mm high; site "tray" fills the tray's inside, so Simulation.water_in_site("tray") is
    the water left on the table.
    Table top z = 0.40 m. At home (keyframe "home") the TCP (site gripper/grip_site) is 2 cm above
@@ -47,7 +47,7 @@
 
     <body name="puddle" pos="0.05 0 0.405">
       <plugin plugin="mjsponge.fluid">
-        <config key="size" value="0.03 0.02 0.005"/>
+        <config key="size" value="0.031 0.021 0.005"/>
         <config key="spacing" value="0.005"/>
         <config key="sound_speed" value="10"/>
         <config key="domain" value="-0.35 -0.3 0.395 0.35 0.3 0.75"/>
