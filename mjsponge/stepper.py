@@ -11,7 +11,7 @@
       water.forces                  pressure, viscosity, surface tension, walls, acc_ext -> v*
       pores.lump                    water lumped at nodes, implicit drag as added mass
       bodies.advance, poses         bodies moved by the impulses so far; collider poses at the substep's end
-      sponge.advance                XPBD: predict, `iterations` sweeps of 24 colour passes and contacts, velocities
+      sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
       pores.give_back               the water's side of the drag
       water.integrate               positions, walls, health
     water.publish                   the water in original particle order, for the views
@@ -61,7 +61,9 @@ def substep(sim, s: int, poses_now, poses_next, dt: float):
   bodies.advance(bm, sim.data, s, sim.nsubstep, dt, imp)
   bodies.poses(cs, bm, sim.data, poses_next)
   if sm is not None:
-    sponge.advance(sm, ss, cs, poses_next, dt, imp, sim.health)
+    sponge.predict_positions(sm, ss, cs, poses_next, dt, imp)
+    sponge.solve(sm, ss, cs, poses_next, dt, imp)
+    sponge.finish(sm, ss, dt, sim.health)
   if wm is not None:
     if pores is not None:
       pores.give_back(wm, ws, sm, ss, cs, poses_next, dt, imp)

@@ -2,7 +2,7 @@
 
 Timings need a GPU (benchmarks/); the structure that sets them does not: a step must allocate
 nothing (it is replayed as one CUDA graph), and the fused sponge solve must replace the colour
-launches (24 and two contact passes per sweep) by one launch per substep.
+launches (24 per iteration and one contact pass) by one launch per substep.
 """
 
 import contextlib
@@ -82,6 +82,6 @@ def test_the_fused_solve_launches_once_per_substep(wet):
   fused = _step_counts(wet, True)["launch"]
   sm = wet.sponge_model
   nonempty = int(np.count_nonzero(np.diff(sm.color_start)))
-  per_substep = sm.iterations * (nonempty + 2)  # colour passes and two contact passes per sweep
+  per_substep = sm.iterations * (nonempty + 1)  # colour passes and the contact pass
   assert colours - fused == wet.nsubstep * (per_substep - 1), (colours, fused)
   assert nonempty == lattice.NCOLOR

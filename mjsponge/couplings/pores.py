@@ -515,10 +515,9 @@ class PoreCoupling:
 
   def give_back(self, fm: FluidModel, fs: FluidState, sm: SpongeModel, ss: SpongeState, cs: ColliderSet,
                 poses_next: ColliderPoses, dt: float, body_impulse):
-    # the nodes' positions at the substep's start (`begin`): the sponge's x_prev is its last small step's
     wp.launch(
       node_give_back, dim=(self.nworld, sm.nnode),
-      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, self.nodes.x, ss.x,
+      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, ss.x_prev, ss.x,
               self.lump_v, self.drag_mass],
       outputs=[body_impulse], device=self.device,
     )

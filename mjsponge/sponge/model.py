@@ -74,8 +74,7 @@ class SpongeModel:
   rest: (nnode, 3) node positions at load (world frame), m, on the host; rest_d: the same on the device.
   values: [{key: (1,) or (nworld,) float64}] per block, the MJCF values of MATERIAL_KEYS.
   damping, sponge_mass: (1 or nworld, nsponge) 1/s and kg; sponge_first: (nsponge,) first node.
-  iterations: XPBD sweeps per substep (or small steps of one sweep each, `small_steps`); margin:
-  contact margin, m; gravity: m/s^2.
+  iterations: XPBD iterations per substep; margin: contact margin, m; gravity: m/s^2.
   """
 
   blocks: list
@@ -97,11 +96,7 @@ class SpongeModel:
   pinned: np.ndarray  # (nnode,) bool
   block_mass: np.ndarray = None  # (1 or nworld, nsponge) dry masses, kg (float64)
   color_start_d: wp.array = None  # color_start on the device
-  tet_stiffness: np.ndarray = None  # (ntet,) stiffness factor of each tet (`surface_stiffness`); None: 1
   fused_solve: bool = None  # None: `sponge.solver.use_fused` decides by device and size
-  # `iterations` small steps of one sweep per substep (`sponge.solver.advance`); off by default:
-  # with the body coupling of 2026-12-18 a pinned sponge under a 65 g holder blows up (NOTES)
-  small_steps: bool = False
 
   @property
   def damped(self) -> bool:
@@ -158,9 +153,8 @@ def material_arrays(model: SpongeModel, device):
   kst, ksh, kvo, mass, fric, damp, smass = [], [], [], [], [], [], []
   for w in range(nw):
     mu_l = [lame(float(v["young"][w % len(v["young"])]), float(v["poisson"][w % len(v["poisson"])])) for v in model.values]
-    scale = 1.0 if model.tet_stiffness is None else model.tet_stiffness
-    mu = np.array([m for m, _ in mu_l])[model.tet_block] * scale
-    la = np.array([l for _, l in mu_l])[model.tet_block] * scale
+    mu = np.array([m for m, _ in mu_l])[model.tet_block]
+    la = np.array([l for _, l in mu_l])[model.tet_block]
     kst.append(2 * mu), ksh.append(mu), kvo.append(la)
     nm = node_mass(model, w)
     mass.append(nm)
@@ -178,55 +172,27 @@ def material_arrays(model: SpongeModel, device):
   model.block_mass = np.asarray(smass)
 
 
-def surface_stiffness(lat: lattice.Lattice, volume: float) -> np.ndarray:
-  """(ntet,) stiffness factors that make the lattice as stiff as its shape of `volume` (m^3).
-
-  The trimmed lattice misses the shape's volume between its saw-toothed surface and the shape's
-  own (a 4 cm cube at 1 cm spacing keeps 75% of it), so under a load on the shape's faces it is
-  that much too soft. The missing volume is shared among the tets of the surface in proportion
-  to their boundary faces' area, and each of them stores the energy of its share as well as of
-  its own volume (stiffnesses only: masses stay the lattice's own). A lattice whose tets fill its
-  shape gets factors of 1; one larger than its shape is softened at the surface the same way.
-  """
-  p = lat.rest[lat.tets]
-  own = np.abs(np.linalg.det(p[:, 1:] - p[:, :1])) / 6.0
-  faces = np.concatenate([lat.tets[:, [1, 2, 3]], lat.tets[:, [0, 3, 2]], lat.tets[:, [0, 1, 3]], lat.tets[:, [0, 2, 1]]])
-  owner = np.tile(np.arange(lat.ntet), 4)
-  _, inv, counts = np.unique(np.sort(faces, 1), axis=0, return_inverse=True, return_counts=True)
-  single = counts[inv.ravel()] == 1
-  f, o = faces[single], owner[single]
-  x = lat.rest[f]
-  area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
-  exposed = np.zeros(lat.ntet)
-  np.add.at(exposed, o, area)
-  share = (volume - own.sum()) * exposed / exposed.sum()
-  # a lattice larger than its shape: no surface tet loses more than half its stiffness
-  return np.maximum(1.0 + share / own, 0.5)
-
-
 def _shape_inside(mjm, name: str, source: str, body: str, device):
-  """(half extents, inside(points) in the shape's frame, volume in m^3) for a geom or mesh asset name."""
+  """(half extents, inside(points) in the shape's frame) for a geom or mesh asset name."""
   gid = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_GEOM, name)
   mid = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_MESH, name)
   if gid < 0 and mid < 0:
     raise ConfigError(source, body, "shape", f"no geom or mesh asset named '{name}'")
   if gid >= 0 and mjm.geom_type[gid] != geometry.GEOM_MESH:
     t, size = int(mjm.geom_type[gid]), mjm.geom_size[gid].copy()
-    ball = 4.0 / 3.0 * math.pi
     if t == geometry.GEOM_SPHERE:
-      return np.full(3, size[0]), lambda p: np.linalg.norm(p, axis=1) <= size[0], ball * size[0] ** 3
+      return np.full(3, size[0]), lambda p: np.linalg.norm(p, axis=1) <= size[0]
     if t == geometry.GEOM_BOX:
-      return size, lambda p: np.all(np.abs(p) <= size, 1), 8.0 * float(np.prod(size))
+      return size, lambda p: np.all(np.abs(p) <= size, 1)
     if t == geometry.GEOM_ELLIPSOID:
-      return size, lambda p: np.linalg.norm(p / size, axis=1) <= 1.0, ball * float(np.prod(size))
+      return size, lambda p: np.linalg.norm(p / size, axis=1) <= 1.0
     if t == geometry.GEOM_CYLINDER:
-      cyl = lambda p: (np.hypot(p[:, 0], p[:, 1]) <= size[0]) & (np.abs(p[:, 2]) <= size[1])
-      return np.array([size[0], size[0], size[1]]), cyl, 2.0 * math.pi * size[0] ** 2 * size[1]
+      return np.array([size[0], size[0], size[1]]), lambda p: (np.hypot(p[:, 0], p[:, 1]) <= size[0]) & (np.abs(p[:, 2]) <= size[1])
     if t == geometry.GEOM_CAPSULE:
       def cap(p):
         z = np.clip(p[:, 2], -size[1], size[1])
         return np.linalg.norm(p - np.stack([0 * z, 0 * z, z], 1), axis=1) <= size[0]
-      return np.array([size[0], size[0], size[0] + size[1]]), cap, 2.0 * math.pi * size[0] ** 2 * size[1] + ball * size[0] ** 3
+      return np.array([size[0], size[0], size[0] + size[1]]), cap
     raise ConfigError(source, body, "shape", f"geom '{name}' of type {mujoco.mjtGeom(t).name} cannot shape a sponge")
   if mid < 0:
     mid = int(mjm.geom_dataid[gid])
@@ -238,9 +204,7 @@ def _shape_inside(mjm, name: str, source: str, body: str, device):
   verts = (np.asarray(mjm.mesh_vert[va : va + vn]) @ rot.reshape(3, 3).T + mjm.mesh_pos[mid]).astype(np.float32)
   faces = np.asarray(mjm.mesh_face[fa : fa + fn], dtype=np.int32).reshape(-1, 3)
   half = np.abs(verts).max(0)
-  v = verts.astype(np.float64)[faces]
-  volume = abs(float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum())) / 6.0
-  return half, lambda p: geometry.points_inside(verts, faces, p, device), volume
+  return half, lambda p: geometry.points_inside(verts, faces, p, device)
 
 
 def _pins(spec, world, colliders, mjm, mjd, source, device):
@@ -291,19 +255,18 @@ def _check_free_nodes_outside_solids(spec, free, colliders, held, mjm, mjd, sour
 
 def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, source: str) -> SpongeModel:
   """The sponges of a scene from their SpongeSpecs (file order)."""
-  rests, tets_all, col_all, block_of_tet, nodes_sponge, pin_c, pin_l, stiff_all = [], [], [], [], [], [], [], []
+  rests, tets_all, col_all, block_of_tet, nodes_sponge, pin_c, pin_l = [], [], [], [], [], [], []
   no_contact = np.zeros((len(specs), max(colliders.nposed, 1)), dtype=np.int32)
   blocks, values, iterations, spacing_min = [], [], 1, math.inf
   for si, s in enumerate(specs):
     cfg = s.config
     l = cfg["spacing"]
     if cfg["shape"]:
-      half, inside, volume = _shape_inside(mjm, cfg["shape"], source, s.body, device)
+      half, inside = _shape_inside(mjm, cfg["shape"], source, s.body, device)
     else:
       if cfg["size"] is None:
         raise ConfigError(source, s.body, "size", "is required unless 'shape' names a geom or mesh")
       half, inside = np.asarray(cfg["size"]), None
-      volume = 8.0 * float(np.prod(half))
     cells = np.maximum(np.ceil(2 * np.asarray(half) / l - 1e-9), 1)
     estimate = int(np.prod(cells + 1) + np.prod(cells))  # the box's nodes, before the shape trims them
     if estimate > MAX_PER_WORLD:
@@ -324,7 +287,6 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
     tets_all.append(lat.tets + start)
     col_all.append(lat.color)
     block_of_tet.append(np.full(lat.ntet, si))
-    stiff_all.append(surface_stiffness(lat, volume))
     nodes_sponge.append(np.full(lat.nnode, si))
     pin_c.append(pc), pin_l.append(pl)
     values.append({k: np.array([float(cfg[k])]) for k in MATERIAL_KEYS})
@@ -356,7 +318,7 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
     damping=None, sponge_mass=None,
     sponge_first=wp.array(np.array([b.start for b in blocks], dtype=np.int32), dtype=int, device=device),
     iterations=iterations, margin=spacing_min, gravity=wp.vec3(*mjm.opt.gravity),
-    tet_block=np.concatenate(block_of_tet)[order], pinned=pc >= 0, tet_stiffness=np.concatenate(stiff_all)[order],
+    tet_block=np.concatenate(block_of_tet)[order], pinned=pc >= 0,
   )
   model.color_start_d = wp.array(model.color_start.astype(np.int32), dtype=int, device=device)
   material_arrays(model, device)
@@ -378,9 +340,7 @@ class RigidMoments:
 class SpongeState:
   """The sponges of `nworld` worlds; node arrays (nworld * nnode,).
 
-  x, v: node positions (m) and velocities (m/s); x_prev: positions at the start of the (small) step;
-  dx: the displacement from x_prev that a step's predict and solve move, m; x_lo: the part of the
-  last step's that float32 x could not hold (the position is x + x_lo), m;
+  x, v: node positions (m) and velocities (m/s); x_prev: positions at the start of the substep;
   saturation: pore saturation in [0, 1] (written by the pore coupling; 0 without water);
   inv_mass: this substep's inverse mass, 1/kg (0 where pinned; the pore coupling adds the water a
   node drags along); lam: (nworld, ntet * NCON) XPBD multipliers; moments: the damping's sums.
@@ -393,8 +353,6 @@ class SpongeState:
     self.x = wp.array(x0, dtype=wp.vec3, device=device)
     self.v = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     self.x_prev = wp.zeros_like(self.x)
-    self.dx = wp.zeros_like(self.x)
-    self.x_lo = wp.zeros_like(self.x)
     self.saturation = wp.zeros(nworld * nn, dtype=float, device=device)
     self.inv_mass = wp.zeros(nworld * nn, dtype=float, device=device)
     set_inv_mass(model, self)

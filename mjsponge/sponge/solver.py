@@ -1,14 +1,10 @@
 """The dry sponge: Strain Based Dynamics (XPBD) on the disphenoid lattice, as phases of a substep.
 
-A substep (`advance`; `mjsponge.stepper` puts the pore coupling's passes around it), in order:
+A substep, in order (`mjsponge.stepper` puts the pore coupling's passes around it):
   predict          x_prev = x; free nodes move under gravity, pinned ones with their geom;
-  solve            `iterations` sweeps: the 24 colour passes, the rigid contacts in their middle and after them;
-  update_velocity  x = x_prev + dx, v from dx, NaN check, the damping's moments;
+  solve            `iterations` times: the 24 colour passes, then the rigid contacts;
+  update_velocity  v = (x - x_prev) / dt, NaN check, the damping's moments;
   damp             velocities relax towards the sponge's rigid motion (when damped).
-(`SpongeModel.small_steps`: `iterations` small steps of dt / iterations, each all four with one sweep.) The predict and the
-solve move the displacement dx from x_prev, not x: in float32 a short step's correction is a few
-bits of a position, and v = (x - x_prev) / dt would lose momentum to rounding; the bits x cannot
-hold carry over to the next step in x_lo.
 Equations: docs/physics.md, "Sponge".
 """
 
@@ -22,11 +18,6 @@ from ..types import Health
 from . import lattice
 
 NCOLOR_K = wp.constant(lattice.NCOLOR)
-# The contact pass runs twice per sweep, before this colour and after the last: a node pressed
-# against a geom is free within the sweep, and the colours after its push-out see it where the
-# contact holds it (a 4 cm cube at 1 cm spacing, 4 small steps: 26.9 against 25.6 kPa of 30)
-CONTACT_COLOR = lattice.NCOLOR // 2
-CONTACT_COLOR_K = wp.constant(CONTACT_COLOR)
 from .model import NCON, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
 
 
@@ -37,7 +28,7 @@ def _col(m: wp.mat33, i: int):
 
 @wp.func
 def _xpbd(
-  d: wp.array(dtype=wp.vec3), ids: wp.vec4i, w: wp.vec4, c: float,
+  x: wp.array(dtype=wp.vec3), ids: wp.vec4i, w: wp.vec4, c: float,
   g0: wp.vec3, g1: wp.vec3, g2: wp.vec3, g3: wp.vec3,
   alpha: float, lam: float,
 ):
@@ -46,22 +37,17 @@ def _xpbd(
   if den < 1.0e-20:
     return 0.0
   dl = (-c - alpha * lam) / den
-  d[ids[0]] = d[ids[0]] + g0 * (w[0] * dl)
-  d[ids[1]] = d[ids[1]] + g1 * (w[1] * dl)
-  d[ids[2]] = d[ids[2]] + g2 * (w[2] * dl)
-  d[ids[3]] = d[ids[3]] + g3 * (w[3] * dl)
+  x[ids[0]] = x[ids[0]] + g0 * (w[0] * dl)
+  x[ids[1]] = x[ids[1]] + g1 * (w[1] * dl)
+  x[ids[2]] = x[ids[2]] + g2 * (w[2] * dl)
+  x[ids[3]] = x[ids[3]] + g3 * (w[3] * dl)
   return dl
 
 
 @wp.func
-def _deformation(xp: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), ids: wp.vec4i, qinv: wp.mat33):
-  """F of the tet at x = xp + d, its edges summed as (xp_k - xp_0) + (d_k - d_0) to keep the
-  displacements' low bits."""
-  x0 = xp[ids[0]]
-  d0 = d[ids[0]]
-  p = wp.matrix_from_cols(
-    (xp[ids[1]] - x0) + (d[ids[1]] - d0), (xp[ids[2]] - x0) + (d[ids[2]] - d0), (xp[ids[3]] - x0) + (d[ids[3]] - d0)
-  )
+def _deformation(x: wp.array(dtype=wp.vec3), ids: wp.vec4i, qinv: wp.mat33):
+  x0 = x[ids[0]]
+  p = wp.matrix_from_cols(x[ids[1]] - x0, x[ids[2]] - x0, x[ids[3]] - x0)
   return p @ qinv
 
 
@@ -86,12 +72,11 @@ def _solve_tet(
   worldid: int,
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
-  xp: wp.array(dtype=wp.vec3),
-  d: wp.array(dtype=wp.vec3),
+  x: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d."""
+  """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD)."""
   loc = tets.nodes[t]
   base = worldid * nnode
   ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)
@@ -105,7 +90,7 @@ def _solve_tet(
   imp2 = wp.vec3(0.0)
   imp3 = wp.vec3(0.0)
   for ci in range(NCON):
-    f = _deformation(xp, d, ids, qinv)
+    f = _deformation(x, ids, qinv)
     g1 = wp.vec3(0.0)
     g2 = wp.vec3(0.0)
     g3 = wp.vec3(0.0)
@@ -158,20 +143,20 @@ def _solve_tet(
     g0 = -(g1 + g2 + g3)
     alpha = 1.0 / (kstiff * v0 * dt2)
     li_ = lam[worldid, t * NCON + ci]
-    dl = _xpbd(d, ids, w, c, g0, g1, g2, g3, alpha, li_)
+    dl = _xpbd(x, ids, w, c, g0, g1, g2, g3, alpha, li_)
     lam[worldid, t * NCON + ci] = li_ + dl
     imp0 += g0 * (dl / dt)
     imp1 += g1 * (dl / dt)
     imp2 += g2 * (dl / dt)
     imp3 += g3 * (dl / dt)
   if w[0] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[0], xp[ids[0]] + d[ids[0]], imp0, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[0], x[ids[0]], imp0, body_impulse)
   if w[1] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[1], xp[ids[1]] + d[ids[1]], imp1, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[1], x[ids[1]], imp1, body_impulse)
   if w[2] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[2], xp[ids[2]] + d[ids[2]], imp2, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[2], x[ids[2]], imp2, body_impulse)
   if w[3] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[3], xp[ids[3]] + d[ids[3]], imp3, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[3], x[ids[3]], imp3, body_impulse)
 
 
 @wp.kernel
@@ -186,15 +171,14 @@ def solve_color(
   # State in:
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),  # (nworld * nnode,) this substep's, water dragged along included
-  x_prev: wp.array(dtype=wp.vec3),
   # State in/out:
-  dx: wp.array(dtype=wp.vec3),
+  x: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """One colour pass: tets [first, first + dim) of every world."""
   worldid, k = wp.tid()
-  _solve_tet(tets, nodes, colliders, nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+  _solve_tet(tets, nodes, colliders, nnode, first + k, dt, worldid, poses, inv_mass, x, lam, body_impulse)
 
 
 @wp.kernel
@@ -204,13 +188,10 @@ def predict(
   nnode: int,
   gravity: wp.vec3,
   dt: float,
-  remaining: int,  # small steps left in the substep, this one included
   poses_next: ColliderPoses,
   x: wp.array(dtype=wp.vec3),
   v: wp.array(dtype=wp.vec3),
   x_prev: wp.array(dtype=wp.vec3),
-  x_lo: wp.array(dtype=wp.vec3),  # what x could not hold of the last step (`update_velocity`)
-  dx: wp.array(dtype=wp.vec3),  # out: the predicted displacement from x_prev
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
@@ -218,18 +199,16 @@ def predict(
   x_prev[i] = x[i]
   cid = nodes.pin_collider[k]
   if cid >= 0:
-    # pinned: moves with its geom (the substep's end pose, reached in equal parts over the small
-    # steps left); the body carries the node's weight and its change of momentum
-    end = poses_next.pos[worldid, cid] + poses_next.rot[worldid, cid] @ nodes.pin_local[k]
-    target = x[i] + (end - x[i]) / float(remaining)
+    # pinned: moves with its geom; the body carries the node's weight and its change of momentum
+    target = poses_next.pos[worldid, cid] + poses_next.rot[worldid, cid] @ nodes.pin_local[k]
     vn = (target - x[i]) / dt
     m = nodes.mass[worldid % nodes.mass.shape[0], k]
     _pin_reaction(nodes, poses_next, colliders, worldid, k, target, m * gravity * dt - m * (vn - v[i]), body_impulse)
     v[i] = vn
-    dx[i] = target - x[i]
+    x[i] = target
   else:
     v[i] = v[i] + gravity * dt
-    dx[i] = x_lo[i] + v[i] * dt
+    x[i] = x[i] + v[i] * dt
 
 
 @wp.func
@@ -245,10 +224,10 @@ def _contact_node(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  dx: wp.array(dtype=wp.vec3),
+  x: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """Pushes node k (at x_prev + dx) out of rigid geoms with Coulomb friction; the geom's body gets the reaction."""
+  """Pushes node k out of rigid geoms with Coulomb friction; the geom's body gets the reaction."""
   if nodes.pin_collider[k] >= 0:
     return
   i = worldid * nnode + k
@@ -257,7 +236,7 @@ def _contact_node(
   for cid in range(ncollider):
     if nodes.no_contact[sp, cid] != 0:
       continue
-    xi = x_prev[i] + dx[i]
+    xi = x[i]
     s = collider_sdf(colliders, poses, worldid, cid, xi, margin)
     n = wp.vec3(s[1], s[2], s[3])
     depth = -s[0]
@@ -280,7 +259,7 @@ def _contact_node(
     if depth > 0.0:
       corr = n * depth
       # friction: the node's motion over the substep relative to the geom surface
-      rel = (dx[i] + corr) - vg * dt
+      rel = (xi + corr - x_prev[i]) - vg * dt
       rel_t = rel - n * wp.dot(rel, n)
       lt = wp.length(rel_t)
       mu = wp.max(nodes.friction[worldid % nodes.friction.shape[0], k], colliders.friction[cid])
@@ -290,7 +269,7 @@ def _contact_node(
           corr -= rel_t
         else:
           corr -= rel_t * (cap / lt)
-      dx[i] = dx[i] + corr
+      x[i] = xi + corr
       add_body_impulse(colliders, poses, worldid, cid, xi, -corr * (m / dt), body_impulse)
 
 
@@ -305,11 +284,11 @@ def contacts(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  dx: wp.array(dtype=wp.vec3),
+  x: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
-  _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
+  _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, x, body_impulse)
 
 
 @wp.func_native("""#if defined(__CUDA_ARCH__)
@@ -339,7 +318,7 @@ def solve_fused(
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
   # State in/out:
-  dx: wp.array(dtype=wp.vec3),
+  x: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
@@ -349,21 +328,15 @@ def solve_fused(
   worldid, lane = wp.tid()
   for _it in range(iterations):
     for c in range(NCOLOR_K):
-      if c == CONTACT_COLOR_K and ncollider > 0:
-        k = lane
-        while k < nnode:
-          _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
-          k += nlane
-        _block_sync()
       t = color_start[c] + lane
       while t < color_start[c + 1]:
-        _solve_tet(tets, nodes, colliders, nnode, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+        _solve_tet(tets, nodes, colliders, nnode, t, dt, worldid, poses, inv_mass, x, lam, body_impulse)
         t += nlane
       _block_sync()
     if ncollider > 0:
       k = lane
       while k < nnode:
-        _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
+        _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, x, body_impulse)
         k += nlane
       _block_sync()
 
@@ -376,8 +349,6 @@ def update_velocity(
   damping: wp.array2d(dtype=float),
   dt: float,
   x_prev: wp.array(dtype=wp.vec3),
-  dx: wp.array(dtype=wp.vec3),  # the step's displacement from x_prev
-  x_lo: wp.array(dtype=wp.vec3),  # in: the last step's remainder (in dx already); out: this step's
   x: wp.array(dtype=wp.vec3),
   v: wp.array(dtype=wp.vec3),
   moments: RigidMoments,
@@ -385,16 +356,8 @@ def update_velocity(
 ):
   worldid, k = wp.tid()
   i = worldid * nnode + k
-  di = dx[i]
-  # float32 x holds a displacement only to its last bit (60 nm at 0.5 m): the rest carries over
-  # to the next step in x_lo, or short small steps would lose momentum to rounding
-  xi = x_prev[i] + di
-  x[i] = xi
   if nodes.pin_collider[k] < 0:
-    v[i] = (di - x_lo[i]) / dt
-    x_lo[i] = di - (xi - x_prev[i])
-  else:
-    x_lo[i] = wp.vec3(0.0)
+    v[i] = (x[i] - x_prev[i]) / dt
   if not (wp.isfinite(x[i]) and wp.isfinite(v[i])):
     wp.atomic_min(health.nan_step, worldid, health.step[worldid])
   sp = nodes.sponge[k]
@@ -452,27 +415,22 @@ def reset_nodes(
   rest_in: wp.array(dtype=wp.vec3),  # (nnode,)
   x_out: wp.array(dtype=wp.vec3),
   v_out: wp.array(dtype=wp.vec3),
-  x_lo_out: wp.array(dtype=wp.vec3),
 ):
   worldid, k = wp.tid()
   if mask_in[worldid]:
     i = worldid * nnode + k
     x_out[i] = rest_in[k]
     v_out[i] = wp.vec3(0.0)
-    x_lo_out[i] = wp.vec3(0.0)
 
 
 # -- the phases ---------------------------------------------------------------------------------
 
 
-def predict_positions(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse,
-                      remaining: int = 1):
-  """Free nodes under gravity, pinned ones 1/`remaining` of the way to their geom's pose in `poses_next`."""
+def predict_positions(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
   state.lam.zero_()
   wp.launch(
     predict, dim=(state.nworld, model.nnode),
-    inputs=[model.nodes, cs.colliders, model.nnode, model.gravity, dt, remaining, poses_next, state.x, state.v, state.x_prev,
-            state.x_lo, state.dx, body_impulse],
+    inputs=[model.nodes, cs.colliders, model.nnode, model.gravity, dt, poses_next, state.x, state.v, state.x_prev, body_impulse],
     device=state.x.device,
   )
 
@@ -496,38 +454,34 @@ def use_fused(model: SpongeModel, device, nworld: int = 1) -> bool:
   return device.is_cuda and int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
 
 
-def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse,
-          iterations: int = None):
-  """`iterations` (default `model.iterations`) sweeps of the 24 conflict-free colour passes and
-  the rigid contacts (in the middle of the colours and after them): one launch per colour,
-  contact pass and sweep, or (`use_fused`) all of them in one launch."""
+def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
+  """`iterations` sweeps of the 24 conflict-free colour passes and the rigid contacts: one
+  launch per colour and sweep, or (`use_fused`) all of them in one launch."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
-  iterations = model.iterations if iterations is None else iterations
   if use_fused(model, dev, nw):
     nlane = FUSED_BLOCK if dev.is_cuda else 1
     wp.launch_tiled(
       solve_fused, dim=[nw], block_dim=nlane,
-      inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, iterations, model.color_start_d,
-              dt, nlane, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam, body_impulse],
+      inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, model.iterations, model.color_start_d,
+              dt, nlane, poses_next, state.inv_mass, state.x_prev, state.x, state.lam, body_impulse],
       device=dev,
     )
     return
-  contact = [model.nodes, cs.colliders, cs.ncollider, nn, model.margin, dt, poses_next, state.inv_mass, state.x_prev, state.dx,
-             body_impulse]
-  for _ in range(iterations):
+  for _ in range(model.iterations):
     for c in range(lattice.NCOLOR):
-      if c == CONTACT_COLOR and cs.ncollider:
-        wp.launch(contacts, dim=(nw, nn), inputs=contact, device=dev)
       a, b = int(model.color_start[c]), int(model.color_start[c + 1])
       if b > a:
         wp.launch(
           solve_color, dim=(nw, b - a),
-          inputs=[model.tets, model.nodes, cs.colliders, nn, a, dt, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam,
-                  body_impulse],
+          inputs=[model.tets, model.nodes, cs.colliders, nn, a, dt, poses_next, state.inv_mass, state.x, state.lam, body_impulse],
           device=dev,
         )
     if cs.ncollider:
-      wp.launch(contacts, dim=(nw, nn), inputs=contact, device=dev)
+      wp.launch(
+        contacts, dim=(nw, nn),
+        inputs=[model.nodes, cs.colliders, cs.ncollider, nn, model.margin, dt, poses_next, state.inv_mass, state.x_prev, state.x, body_impulse],
+        device=dev,
+      )
 
 
 def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):
@@ -540,8 +494,7 @@ def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):
       a.zero_()
   wp.launch(
     update_velocity, dim=(nw, nn),
-    inputs=[model.nodes, nn, model.sponge_first, model.damping, dt, state.x_prev, state.dx, state.x_lo, state.x, state.v, mo, health],
-    device=dev,
+    inputs=[model.nodes, nn, model.sponge_first, model.damping, dt, state.x_prev, state.x, state.v, mo, health], device=dev,
   )
   if damped:
     wp.launch(
@@ -550,29 +503,5 @@ def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):
     )
 
 
-def advance(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse,
-            health: Health):
-  """The sponges' part of a substep of length dt.
-
-  With `model.small_steps` (off by default, see `SpongeModel`) the substep is split into `iterations` small steps of
-  dt / iterations, each one predict, one sweep of the colours and contacts, and the velocity
-  update (Macklin, Storey, Lu, Terdiman, Chentanez, Jeschke and Mueller 2019, "Small steps in
-  physics simulation"): a sweep from lambda = 0 leaves the stiffness short by about
-  (dt omega)^2 of the lattice's fastest mode, which the shorter step shrinks as 1 / iterations^2,
-  where more sweeps of one step converge only slowly (docs/physics.md, "One substep"). Without
-  it: one predict, `iterations` sweeps, one velocity update."""
-  if not model.small_steps:
-    predict_positions(model, state, cs, poses_next, dt, body_impulse)
-    solve(model, state, cs, poses_next, dt, body_impulse)
-    finish(model, state, dt, health)
-    return
-  n = model.iterations
-  h = dt / n
-  for j in range(n):
-    predict_positions(model, state, cs, poses_next, h, body_impulse, remaining=n - j)
-    solve(model, state, cs, poses_next, h, body_impulse, iterations=1)
-    finish(model, state, h, health)
-
-
 def reset(model: SpongeModel, state: SpongeState, mask: wp.array):
-  wp.launch(reset_nodes, dim=(state.nworld, model.nnode), inputs=[model.nnode, mask, model.rest_d], outputs=[state.x, state.v, state.x_lo], device=state.x.device)
+  wp.launch(reset_nodes, dim=(state.nworld, model.nnode), inputs=[model.nnode, mask, model.rest_d], outputs=[state.x, state.v], device=state.x.device)
