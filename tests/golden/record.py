@@ -3,8 +3,7 @@ steps on the CPU. Run from the repository root: `python tests/golden/record.py [
 
 The states in tests/data/golden were first recorded on 2026-12-15, before the Model/State split,
 and again on 2026-12-17 after changes meant to move them: bodies that move within the step,
-drops that stick to walls, the fluid grid that fits its box, the surface stiffness factor and
-the float32 displacement carry of the sponge. `tests/test_golden.py` compares the current code
+drops that stick to walls, the fluid grid that fits its box. `tests/test_golden.py` compares the current code
 with them. Record again (and say why in the commit) when a change of the physics is meant to
 move them.
 """
