@@ -65,15 +65,31 @@ def time_mjsponge(n, nworld, device, steps):
   }
 
 
-def time_warp_example(n, device, substeps):
-  """Warp's example_sph with its smoothing length set for about n particles (n = 32000 / l^3)."""
+def time_warp_example(n, device, substeps, support_over_spacing=1):
+  """Warp's example_sph sized for about n particles, timed per substep.
+
+  As shipped the example lays particles out at its smoothing length (support radius over spacing
+  1: almost no neighbours at rest); with `support_over_spacing` 2, mjsponge's default (the
+  `smoothing` key), particles are laid out at half the smoothing length and each weighs an eighth,
+  so the mass per volume is the example's own."""
   path = os.path.join(os.path.dirname(wp.__file__), "examples", "core", "example_sph.py")
-  sl = (32000.0 / n) ** (1.0 / 3.0)
+  r = int(support_over_spacing)
+  sl = (32000.0 * r**3 / n) ** (1.0 / 3.0)
   with open(path) as f:
     src = f.read()
-  assert "self.smoothing_length = 0.8" in src, "warp's example_sph changed: update the benchmark"
+  patches = [("self.smoothing_length = 0.8", f"self.smoothing_length = {sl!r}"),
+             ('with wp.ScopedTimer("step"):', 'with wp.ScopedTimer("step", active=False):')]
+  if r != 1:
+    patches += [
+      ("self.particle_mass = 0.01 * self.smoothing_length**3", f"self.particle_mass = 0.01 * (self.smoothing_length / {r}) ** 3"),
+      ("/ (self.smoothing_length**3)\n", f"/ ((self.smoothing_length / {r}) ** 3)\n"),
+      ("inputs=[self.x, self.smoothing_length, self.width", f"inputs=[self.x, self.smoothing_length / {r}, self.width"),
+    ]
+  for a, b in patches:
+    assert src.count(a) == 1, f"warp's example_sph changed ({a!r}): update the benchmark"
+    src = src.replace(a, b)
   ns = {"__name__": "warp_example_sph_sized", "__file__": path}
-  exec(compile(src.replace("self.smoothing_length = 0.8", f"self.smoothing_length = {sl!r}"), path, "exec"), ns)
+  exec(compile(src, path, "exec"), ns)
   with wp.ScopedDevice(device):
     ex = ns["Example"](stage_path=None)
     ex.sim_step_to_frame_ratio = 1
@@ -84,7 +100,7 @@ def time_warp_example(n, device, substeps):
     ex.step()
     wp.synchronize_device(device)
     ms = (time.perf_counter() - t) / substeps * 1e3
-  return {"particles": ex.n, "ms_per_substep": ms, "particle_substeps_per_s": ex.n / (ms * 1e-3)}
+  return {"particles": ex.n, "support_over_spacing": r, "ms_per_substep": ms, "particle_substeps_per_s": ex.n / (ms * 1e-3)}
 
 
 def main():

@@ -25,19 +25,24 @@ import results_file
 ALL_CASES = ["render", "sim_render", "batch", "cpu"]
 
 
-def paper_scene(particles: int = 8000, sponge_nodes: int = 1000) -> str:
-  """A glass tank with a water block of about `particles` at 5 mm, a sponge on the water."""
+def paper_scene(particles: int = 8000, sponge_nodes: int = 1000, sponge_spacing: float | None = None) -> str:
+  """A glass tank with a water block of about `particles` at 5 mm, a 10 x 7 x 4 cm sponge on the
+  water with about `sponge_nodes` nodes (or the lattice spacing `sponge_spacing`, in m)."""
   import numpy as np
 
   from mjsponge.sponge import lattice
 
   dx = 0.005
+  half = np.array([0.05, 0.035, 0.02])
   nz = 10
   nx = max(int(round(math.sqrt(particles / nz / 0.5))), 2)
   ny = max(int(round(0.5 * nx)), 2)
+  # the tank at least as wide as the sponge with 5 mm to spare; fewer layers of water then
+  nx = max(nx, int(math.ceil(2 * (half[0] + 0.005) / dx)))
+  ny = max(ny, int(math.ceil(2 * (half[1] + 0.005) / dx)))
+  nz = max(int(round(particles / (nx * ny))), 2) if nx * ny * nz > 1.2 * particles else nz
   hx, hy, hz = 0.5 * nx * dx, 0.5 * ny * dx, 0.5 * nz * dx
-  half = np.array([0.05, 0.035, 0.02])
-  spacing = min((0.004 + 0.0005 * k for k in range(40)), key=lambda l: abs(lattice.build(half, l).nnode - sponge_nodes))
+  spacing = sponge_spacing or min((0.004 + 0.0005 * k for k in range(40)), key=lambda l: abs(lattice.build(half, l).nnode - sponge_nodes))
   wall = 'rgba="0.75 0.85 1 0.25"'
   return f"""
 <mujoco model="sponge_in_water_bench">
