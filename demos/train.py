@@ -89,18 +89,23 @@ def train(args):
     if info.main:
       print(f"iteration {it}: mean return {ret:.3f} over {int(n_done)} episodes, mean step reward {step_rew:.4f}, "
             f"{time.time() - t0:.0f} s", file=sys.stderr)
+    if info.main:  # after every iteration, so that a run cut off keeps its curve
+      (out / "curve.json").write_text(json.dumps({"task": args.task, "num_envs": args.num_envs, "device": str(env.device),
+                                                  "device_name": env.device.name, "ranks": info.world_size,
+                                                  "env": {k: v for k, v in kw.items() if k != "device"}, "curve": curve},
+                                                 indent=1))
     if info.main and ((it + 1) % args.save_every == 0 or it == args.iterations - 1):
       ckpt = out / f"model_{it}.pt"
       runner.save(str(ckpt), infos={"env": kw, "cfg": cfg, "curve": curve, "num_envs": args.num_envs,
                                     "world_size": info.world_size})
   if info.main:
-    (out / "curve.json").write_text(json.dumps({"task": args.task, "num_envs": args.num_envs, "device": str(env.device),
-                                                "ranks": info.world_size,
-                                                "env": {k: v for k, v in kw.items() if k != "device"}, "curve": curve},
-                                               indent=1))
     png = pathlib.Path(args.curve or out / "curve.png")
-    plot(curve, png, f"{args.task}, {args.num_envs} worlds on {where}")
-    print(f"checkpoints and curve in {out}; curve plot {png}", file=sys.stderr)
+    try:
+      plot(curve, png, f"{args.task}, {args.num_envs} worlds on {where}")
+      print(f"checkpoints and curve in {out}; curve plot {png}", file=sys.stderr)
+    except ImportError:
+      print(f"checkpoints and curve in {out} (no matplotlib here: `python demos/train.py --plot {out / 'curve.json'}`)",
+            file=sys.stderr)
   distributed.barrier()  # the checkpoints are on disk before any rank goes on (e.g. to resume)
   return runner, env, curve
 
@@ -176,7 +181,14 @@ def main(argv=None):
   p.add_argument("--video", default="replay.mp4")
   p.add_argument("--width", type=int, default=320)
   p.add_argument("--height", type=int, default=240)
+  p.add_argument("--plot", default=None, metavar="CURVE_JSON", help="plot a saved curve.json (PNG beside it) and exit")
   args = p.parse_args(argv)
+  if args.plot:
+    saved = json.loads(pathlib.Path(args.plot).read_text())
+    png = pathlib.Path(args.plot).with_suffix(".png")
+    plot(saved["curve"], png, f"{saved['task']}, {saved['num_envs']} worlds on {saved.get('device_name', saved['device'])}")
+    print(png)
+    return None
   if args.replay:
     replay(args)
     return None
