@@ -327,15 +327,39 @@ def test_compression_recovers_young_and_poisson():
   np.testing.assert_allclose(np.ptp(a @ (u @ vt).T, 0), np.ptp(b, 0), rtol=0.02)
 
 
+def _hang_far_away(dx: float, dy: float) -> str:
+  """sponge_hang.xml with everything moved by (dx, dy, 0) in a frame."""
+  with open(os.path.join(ROOT, "models", "sponge_hang.xml")) as f:
+    xml = f.read()
+  xml = xml.replace('size="0.5 0.5 0.01"', 'size="5 5 0.01"')
+  return xml.replace("<worldbody>", f'<worldbody><frame pos="{dx} {dy} 0">', 1).replace("</worldbody>", "</frame></worldbody>", 1)
+
+
+@pytest.fixture(scope="module")
+def hanging():
+  """sponge_hang at the origin and 3 m away along x and y, after 0.5 s: (load, weight, mean sag)."""
+  out = {}
+  for where, (dx, dy) in {"origin": (0.0, 0.0), "3 m away": (3.0, 3.0)}.items():
+    sim = mjsponge.load(_hang_far_away(dx, dy), device="cpu")
+    view = sim.sponges["sponge"]
+    sim.step(250)
+    loads = []
+    for _ in range(5):
+      sim.step(10)
+      loads.append(sim.data.actuator_force.numpy()[0, 0] - sim.mj_model.body_mass[1] * 9.81)
+    sag = float(np.mean(view.rest_positions()[..., 2] - view.positions()[0, :, 2]))
+    out[where] = (float(np.mean(loads)), float(view.mass()[0] * 9.81), sag, sim)
+  return out
+
+
 @pytest.mark.slow
-def test_holder_carries_the_sponge():
-  sim = mjsponge.load(os.path.join(ROOT, "models", "sponge_hang.xml"), device="cpu")
+def test_holder_carries_the_sponge(hanging):
+  load, weight, _, sim = hanging["origin"]
+  # weighed against the sponge's own weight (6 g under a 65 g holder), not the total. It read
+  # 0.968 of it while the solve kept positions, not displacements: the last place of a float32
+  # position ate the small corrections
+  assert load == pytest.approx(weight, rel=0.01), f"the holder carries {load:.4f} N of the sponge's {weight:.4f} N"
   view = sim.sponges["sponge"]
-  sim.step(250)
-  # weighed against the sponge's own weight (6 g under a 65 g holder), not the total
-  weight = view.mass()[0] * 9.81
-  load = sim.data.actuator_force.numpy()[0, 0] - sim.mj_model.body_mass[1] * 9.81
-  assert load == pytest.approx(weight, rel=0.05), f"the holder carries {load:.4f} N of the sponge's {weight:.4f} N"
   assert abs(sim.body_wrench()[0, 1, 0]) < 0.01 * weight
   pinned = sim.sponge_model.pinned
   v = view.velocities()
@@ -343,6 +367,17 @@ def test_holder_carries_the_sponge():
   view.set_velocities(v)
   sim.step(1)  # the first step after the push (the sponge then rings about the holder)
   assert sim.body_wrench()[0, 1, 0] > 0.2 * weight, "the holder does not feel the push"
+
+
+@pytest.mark.slow
+def test_a_sponge_far_from_the_origin_feels_the_same_forces(hanging):
+  # float32 positions 3 m out have a last place of 0.24 um, 8x that at the origin; the solve moves
+  # displacements and carries the bits a position drops, so nothing depends on where the scene is
+  # (before: the holder read 0.968 of the weight at the origin and 0.989 at 3 m)
+  l0, w, sag0, _ = hanging["origin"]
+  l3, _, sag3, _ = hanging["3 m away"]
+  assert l3 == pytest.approx(l0, rel=0.01) and l3 == pytest.approx(w, rel=0.01), (l0 / w, l3 / w)
+  assert sag3 == pytest.approx(sag0, rel=0.01), f"sag {sag0 * 1e3:.4f} mm at the origin, {sag3 * 1e3:.4f} mm 3 m away"
 
 
 LIGHT_HOLDER = """

@@ -344,6 +344,9 @@ class SpongeState:
   saturation: pore saturation in [0, 1] (written by the pore coupling; 0 without water);
   inv_mass: this substep's inverse mass, 1/kg (0 where pinned; the pore coupling adds the water a
   node drags along); lam: (nworld, ntet * NCON) XPBD multipliers; moments: the damping's sums.
+  dx: the displacement from x_prev that a substep's predict and solve move, m; x_lo: the part of
+  the last substep's that float32 x could not hold (the position is x + x_lo, |x_lo| <= half the
+  last place of x), m.
   """
 
   def __init__(self, model: SpongeModel, nworld: int, device):
@@ -353,6 +356,8 @@ class SpongeState:
     self.x = wp.array(x0, dtype=wp.vec3, device=device)
     self.v = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     self.x_prev = wp.zeros_like(self.x)
+    self.dx = wp.zeros_like(self.x)
+    self.x_lo = wp.zeros_like(self.x)
     self.saturation = wp.zeros(nworld * nn, dtype=float, device=device)
     self.inv_mass = wp.zeros(nworld * nn, dtype=float, device=device)
     set_inv_mass(model, self)

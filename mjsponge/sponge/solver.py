@@ -3,8 +3,12 @@
 A substep, in order (`mjsponge.stepper` puts the pore coupling's passes around it):
   predict          x_prev = x; free nodes move under gravity, pinned ones with their geom;
   solve            `iterations` times: the 24 colour passes, then the rigid contacts;
-  update_velocity  v = (x - x_prev) / dt, NaN check, the damping's moments;
+  update_velocity  x = x_prev + dx, v from dx, NaN check, the damping's moments;
   damp             velocities relax towards the sponge's rigid motion (when damped).
+The predict and the solve move the displacement dx from x_prev, not x: in float32 a substep's
+correction is a few bits of a position (gravity moves a node 0.8 um per substep, 27 bits of the
+last place at 0.26 m), so v = (x - x_prev) / dt lost momentum to rounding and a holder felt 97% of
+its sponge's weight; the bits x cannot hold carry over to the next substep in x_lo.
 Equations: docs/physics.md, "Sponge".
 """
 
@@ -47,11 +51,12 @@ def _solve_tet(
   worldid: int,
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
-  x: wp.array(dtype=wp.vec3),
+  xp: wp.array(dtype=wp.vec3),
+  d: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD).
+  """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d.
 
   The four nodes stay in registers across the seven projections and are read and written once:
   the projections depend on each other, so a global round trip per projection made a colour
@@ -61,10 +66,15 @@ def _solve_tet(
   base = worldid * nnode
   ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)
   w = wp.vec4(inv_mass[ids[0]], inv_mass[ids[1]], inv_mass[ids[2]], inv_mass[ids[3]])
-  p0 = x[ids[0]]
-  p1 = x[ids[1]]
-  p2 = x[ids[2]]
-  p3 = x[ids[3]]
+  # the edges at the substep's start (exact differences of nearby floats) plus the displacements'
+  x0 = xp[ids[0]]
+  e1 = xp[ids[1]] - x0
+  e2 = xp[ids[2]] - x0
+  e3 = xp[ids[3]] - x0
+  p0 = d[ids[0]]
+  p1 = d[ids[1]]
+  p2 = d[ids[2]]
+  p3 = d[ids[3]]
   qinv = tets.qinv[t]
   v0 = tets.volume[t]
   dt2 = dt * dt
@@ -74,7 +84,7 @@ def _solve_tet(
   imp2 = wp.vec3(0.0)
   imp3 = wp.vec3(0.0)
   for ci in range(NCON):
-    f = wp.matrix_from_cols(p1 - p0, p2 - p0, p3 - p0) @ qinv
+    f = wp.matrix_from_cols(e1 + (p1 - p0), e2 + (p2 - p0), e3 + (p3 - p0)) @ qinv
     g1 = wp.vec3(0.0)
     g2 = wp.vec3(0.0)
     g3 = wp.vec3(0.0)
@@ -141,18 +151,18 @@ def _solve_tet(
     imp1 += g1 * (dl / dt)
     imp2 += g2 * (dl / dt)
     imp3 += g3 * (dl / dt)
-  x[ids[0]] = p0
-  x[ids[1]] = p1
-  x[ids[2]] = p2
-  x[ids[3]] = p3
+  d[ids[0]] = p0
+  d[ids[1]] = p1
+  d[ids[2]] = p2
+  d[ids[3]] = p3
   if w[0] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[0], p0, imp0, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[0], x0 + p0, imp0, body_impulse)
   if w[1] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[1], p1, imp1, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[1], xp[ids[1]] + p1, imp1, body_impulse)
   if w[2] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[2], p2, imp2, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[2], xp[ids[2]] + p2, imp2, body_impulse)
   if w[3] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[3], p3, imp3, body_impulse)
+    _pin_reaction(nodes, poses, colliders, worldid, loc[3], xp[ids[3]] + p3, imp3, body_impulse)
 
 
 @wp.kernel
@@ -167,14 +177,15 @@ def solve_color(
   # State in:
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),  # (nworld * nnode,) this substep's, water dragged along included
+  x_prev: wp.array(dtype=wp.vec3),
   # State in/out:
-  x: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),  # displacement from x_prev
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """One colour pass: tets [first, first + dim) of every world."""
   worldid, k = wp.tid()
-  _solve_tet(tets, nodes, colliders, nnode, first + k, dt, worldid, poses, inv_mass, x, lam, body_impulse)
+  _solve_tet(tets, nodes, colliders, nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
 
 
 @wp.kernel
@@ -188,6 +199,8 @@ def predict(
   x: wp.array(dtype=wp.vec3),
   v: wp.array(dtype=wp.vec3),
   x_prev: wp.array(dtype=wp.vec3),
+  x_lo: wp.array(dtype=wp.vec3),  # what x could not hold of the last substep (`update_velocity`)
+  dx: wp.array(dtype=wp.vec3),  # out: the predicted displacement from x_prev
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
@@ -201,10 +214,10 @@ def predict(
     m = nodes.mass[worldid % nodes.mass.shape[0], k]
     _pin_reaction(nodes, poses_next, colliders, worldid, k, target, m * gravity * dt - m * (vn - v[i]), body_impulse)
     v[i] = vn
-    x[i] = target
+    dx[i] = target - x[i]
   else:
     v[i] = v[i] + gravity * dt
-    x[i] = x[i] + v[i] * dt
+    dx[i] = x_lo[i] + v[i] * dt
 
 
 @wp.func
@@ -220,10 +233,11 @@ def _contact_node(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  x: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """Pushes node k out of rigid geoms with Coulomb friction; the geom's body gets the reaction."""
+  """Pushes node k (at x_prev + dx) out of rigid geoms with Coulomb friction; the geom's body gets
+  the reaction."""
   if nodes.pin_collider[k] >= 0:
     return
   i = worldid * nnode + k
@@ -232,7 +246,7 @@ def _contact_node(
   for cid in range(ncollider):
     if nodes.no_contact[sp, cid] != 0:
       continue
-    xi = x[i]
+    xi = x_prev[i] + dx[i]
     s = collider_sdf(colliders, poses, worldid, cid, xi, margin)
     n = wp.vec3(s[1], s[2], s[3])
     depth = -s[0]
@@ -255,7 +269,7 @@ def _contact_node(
     if depth > 0.0:
       corr = n * depth
       # friction: the node's motion over the substep relative to the geom surface
-      rel = (xi + corr - x_prev[i]) - vg * dt
+      rel = (dx[i] + corr) - vg * dt
       rel_t = rel - n * wp.dot(rel, n)
       lt = wp.length(rel_t)
       mu = wp.max(nodes.friction[worldid % nodes.friction.shape[0], k], colliders.friction[cid])
@@ -265,7 +279,7 @@ def _contact_node(
           corr -= rel_t
         else:
           corr -= rel_t * (cap / lt)
-      x[i] = xi + corr
+      dx[i] = dx[i] + corr
       add_body_impulse(colliders, poses, worldid, cid, xi, -corr * (m / dt), body_impulse)
 
 
@@ -280,11 +294,11 @@ def contacts(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  x: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
-  _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, x, body_impulse)
+  _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
 
 
 @wp.func_native("""#if defined(__CUDA_ARCH__)
@@ -314,7 +328,7 @@ def solve_fused(
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
   # State in/out:
-  x: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
@@ -326,13 +340,13 @@ def solve_fused(
     for c in range(NCOLOR_K):
       t = color_start[c] + lane
       while t < color_start[c + 1]:
-        _solve_tet(tets, nodes, colliders, nnode, t, dt, worldid, poses, inv_mass, x, lam, body_impulse)
+        _solve_tet(tets, nodes, colliders, nnode, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
         t += nlane
       _block_sync()
     if ncollider > 0:
       k = lane
       while k < nnode:
-        _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, x, body_impulse)
+        _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
         k += nlane
       _block_sync()
 
@@ -345,6 +359,8 @@ def update_velocity(
   damping: wp.array2d(dtype=float),
   dt: float,
   x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),  # the substep's displacement from x_prev (the last remainder in it)
+  x_lo: wp.array(dtype=wp.vec3),  # in: the last substep's remainder; out: this one's
   x: wp.array(dtype=wp.vec3),
   v: wp.array(dtype=wp.vec3),
   moments: RigidMoments,
@@ -352,8 +368,12 @@ def update_velocity(
 ):
   worldid, k = wp.tid()
   i = worldid * nnode + k
+  di = dx[i]
+  xi = x_prev[i] + di
+  x[i] = xi
   if nodes.pin_collider[k] < 0:
-    v[i] = (x[i] - x_prev[i]) / dt
+    v[i] = (di - x_lo[i]) / dt
+    x_lo[i] = di - (xi - x_prev[i])  # exact: xi and x_prev are close
   if not (wp.isfinite(x[i]) and wp.isfinite(v[i])):
     wp.atomic_min(health.nan_step, worldid, health.step[worldid])
   sp = nodes.sponge[k]
@@ -411,12 +431,14 @@ def reset_nodes(
   rest_in: wp.array(dtype=wp.vec3),  # (nnode,)
   x_out: wp.array(dtype=wp.vec3),
   v_out: wp.array(dtype=wp.vec3),
+  x_lo_out: wp.array(dtype=wp.vec3),
 ):
   worldid, k = wp.tid()
   if mask_in[worldid]:
     i = worldid * nnode + k
     x_out[i] = rest_in[k]
     v_out[i] = wp.vec3(0.0)
+    x_lo_out[i] = wp.vec3(0.0)
 
 
 # -- the phases ---------------------------------------------------------------------------------
@@ -426,7 +448,8 @@ def predict_positions(model: SpongeModel, state: SpongeState, cs: ColliderSet, p
   state.lam.zero_()
   wp.launch(
     predict, dim=(state.nworld, model.nnode),
-    inputs=[model.nodes, cs.colliders, model.nnode, model.gravity, dt, poses_next, state.x, state.v, state.x_prev, body_impulse],
+    inputs=[model.nodes, cs.colliders, model.nnode, model.gravity, dt, poses_next, state.x, state.v, state.x_prev, state.x_lo,
+            state.dx, body_impulse],
     device=state.x.device,
   )
 
@@ -459,7 +482,7 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
     wp.launch_tiled(
       solve_fused, dim=[nw], block_dim=nlane,
       inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, model.iterations, model.color_start_d,
-              dt, nlane, poses_next, state.inv_mass, state.x_prev, state.x, state.lam, body_impulse],
+              dt, nlane, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam, body_impulse],
       device=dev,
     )
     return
@@ -469,13 +492,15 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
       if b > a:
         wp.launch(
           solve_color, dim=(nw, b - a),
-          inputs=[model.tets, model.nodes, cs.colliders, nn, a, dt, poses_next, state.inv_mass, state.x, state.lam, body_impulse],
+          inputs=[model.tets, model.nodes, cs.colliders, nn, a, dt, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam,
+                  body_impulse],
           device=dev,
         )
     if cs.ncollider:
       wp.launch(
         contacts, dim=(nw, nn),
-        inputs=[model.nodes, cs.colliders, cs.ncollider, nn, model.margin, dt, poses_next, state.inv_mass, state.x_prev, state.x, body_impulse],
+        inputs=[model.nodes, cs.colliders, cs.ncollider, nn, model.margin, dt, poses_next, state.inv_mass, state.x_prev, state.dx,
+                body_impulse],
         device=dev,
       )
 
@@ -490,7 +515,8 @@ def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):
       a.zero_()
   wp.launch(
     update_velocity, dim=(nw, nn),
-    inputs=[model.nodes, nn, model.sponge_first, model.damping, dt, state.x_prev, state.x, state.v, mo, health], device=dev,
+    inputs=[model.nodes, nn, model.sponge_first, model.damping, dt, state.x_prev, state.dx, state.x_lo, state.x, state.v, mo, health],
+    device=dev,
   )
   if damped:
     wp.launch(
@@ -500,4 +526,4 @@ def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):
 
 
 def reset(model: SpongeModel, state: SpongeState, mask: wp.array):
-  wp.launch(reset_nodes, dim=(state.nworld, model.nnode), inputs=[model.nnode, mask, model.rest_d], outputs=[state.x, state.v], device=state.x.device)
+  wp.launch(reset_nodes, dim=(state.nworld, model.nnode), inputs=[model.nnode, mask, model.rest_d], outputs=[state.x, state.v, state.x_lo], device=state.x.device)
