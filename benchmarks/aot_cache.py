@@ -53,6 +53,8 @@ def build_kernels():
 def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--arch", type=int, nargs="+", default=[90], help="SM architectures (90: H100 and H200)")
+  ap.add_argument("--modules", nargs="*", default=None, metavar="PREFIX",
+                  help="compile only the modules whose names start so (after changing one kernel file; the cache keeps the rest)")
   args = ap.parse_args()
   wp.init()
   t0 = time.perf_counter()
@@ -60,6 +62,8 @@ def main():
   from warp._src.context import user_modules  # every module that holds kernels, by name
 
   mods = [m for m in list(user_modules.values()) if m.kernels]
+  if args.modules:
+    mods = [m for m in mods if any(m.name.startswith(p) for p in args.modules)]
   print(f"scenes stepped in {time.perf_counter() - t0:.0f} s; compiling {len(mods)} modules for sm_{args.arch}")
   t0 = time.perf_counter()
   with warnings.catch_warnings():
