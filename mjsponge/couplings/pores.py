@@ -425,7 +425,10 @@ class PoreCoupling:
       np.add.at(v, lat.tets.ravel(), lat.spacing**3 / 48.0)  # a quarter of each tet's l^3 / 12
       vol[b.start : b.stop] = v
       surface[b.start + lat.surface_nodes] = 1
-      h_s = max(h_s, b.config["suction_radius"] or h)
+      # the suction sums sample the lattice: a kernel narrower than two spacings sees a node or
+      # two and draws water up only part of the way (water at 5 mm in a 1 cm lattice rose 3.0 cm
+      # of p_c / (rho g) = 8 cm, 6.6 cm with this; docs/physics.md, "Sponge and water")
+      h_s = max(h_s, b.config["suction_radius"] or max(h, 2.0 * lat.spacing))
     # pinned nodes lie inside their body's geom, which the water already sees as a wall
     vol[sm.pinned] = 0.0
     cn = ControlNodes()

@@ -90,7 +90,7 @@ SPONGE_SPEC = (
   Key("damping", "float", 0.0, "1/s", "deformation velocities relax to the rigid motion at this rate (momenta kept)", 1, _nonnegative),
   Key("iterations", "int", 8, "", "XPBD iterations per substep", 1, _min_iter),
   Key("pin", "str", "", "", "space-separated body names the sponge is pinned to", 1),
-  Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the fluid's)", 1, _nonnegative),
+  Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the larger of the fluid's and twice the lattice spacing)", 1, _nonnegative),
 )
 
 # Keys that every fluid block of a scene must share: the scene has one SPH material.
