@@ -29,7 +29,7 @@ fi
 (cd "$cache" && find . -type f \( -name "*.meta" -o -name "*.o" -o -name "*.cubin" -o -path "*/lto/*" \) \
   | tar -cf - -T - | xz -9 -T0) > "$work/kernels.tar.xz"
 rm -rf .devpack; mkdir -p .devpack/a .devpack/b
-split -b 64000000 -d -a 1 "$work/warp.tar.xz" "$work/warp.tar.xz."
+split -b 60000000 -d -a 1 "$work/warp.tar.xz" "$work/warp.tar.xz."
 [ ! -e "$work/warp.tar.xz.2" ] || { echo "warp does not fit two carries" >&2; exit 1; }
 mv "$work/warp.tar.xz.0" .devpack/a/
 mv "$work/warp.tar.xz.1" "$work/kernels.tar.xz" .devpack/b/
