@@ -103,6 +103,7 @@ def _sponge_water(
   start: int,
   stop: int,
   node_volume: wp.array(dtype=float),
+  full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (<= 1 at faces)
   porosity: wp.array(dtype=float),
   rho_water: wp.array(dtype=float),
   # In:
@@ -111,14 +112,15 @@ def _sponge_water(
   absorbed_out: wp.array(dtype=float),
   mean_sat_out: wp.array(dtype=float),
 ):
-  """Absorbed water of one sponge from its node saturations: sum_i s_i phi rho0 V_i (kg), the
-  pore water that the saturation field says each node's rest volume V_i holds; and the mean s."""
+  """Absorbed water of one sponge from its node saturations: sum_i (s_i / s_full,i) phi rho0 V_i
+  (kg), the pore water that the saturation field says each node's rest volume V_i holds, each
+  reading over what it reads when full (the kernel is cut at the faces); and the mean s."""
   w = wp.tid()
   m = float(0.0)
   s = float(0.0)
   for i in range(start, stop):
     si = saturation_in[w * nnode + i]
-    m += si * node_volume[i - start]
+    m += wp.min(si / full_saturation[i - start], 1.0) * node_volume[i - start]
     s += si
   absorbed_out[w] = m * porosity[w] * rho_water[w]
   mean_sat_out[w] = s / float(stop - start)

@@ -42,6 +42,27 @@ def _node_volumes(rest: np.ndarray, tets: np.ndarray) -> np.ndarray:
   return out
 
 
+def _full_saturation(sim: Simulation, block):
+  """(nnode,) the saturation each node of `block` reads with its pores full, at rest: the SPH sum
+  is cut where the kernel leaves the sponge, so a face node of a full sponge reads about half and
+  a corner less (the absorbed-water observation divides by it); and the pore volume that the
+  water's particles fill at that resolution, m^3 (the lattice's own volume times the porosity,
+  less where the particle grid does not fit: a 1 cm grid fills a 3 cm thick sponge to 80%)."""
+  from ..couplings.pores import pore_water  # pylint: disable=import-outside-toplevel
+
+  dx, h = float(sim.water_model.spacing), float(sim.water_model.params.h)
+  rest = sim.sponge_model.rest[block.start : block.stop]
+  pts = pore_water(rest, block.lattice.surface, block.config["porosity"], 1.0, dx, "cpu")
+  out = np.zeros(len(rest))
+  s = 8.0 / (np.pi * h**3)
+  for a in range(0, len(rest), 256):  # the cubic spline of docs/physics.md, "Kernel"
+    q = np.linalg.norm(rest[a : a + 256, None, :] - pts[None], axis=2) / h
+    w = np.where(q <= 0.5, s * (6 * q**3 - 6 * q**2 + 1), np.where(q <= 1.0, 2 * s * np.clip(1 - q, 0, None) ** 3, 0.0))
+    # particles of mass rho0 dx^3 at number density porosity / dx^3 read saturation dx^3 sum W / porosity
+    out[a : a + 256] = dx**3 * w.sum(1) / block.config["porosity"]
+  return out, len(pts) * dx**3
+
+
 def _task(task: Union[str, Task]) -> Task:
   if isinstance(task, Task):
     return task
@@ -133,7 +154,13 @@ class SpongeVectorEnv(VectorEnv):
     self._goal = arr(np.asarray(t.goal or (0.0,), np.float32), float)
     block = view.block
     self._sponge_block = (block.start, block.stop)
-    self._node_volume = arr(_node_volumes(rest, block.lattice.tets).astype(np.float32), float)
+    vol = _node_volumes(rest, block.lattice.tets)
+    full = np.ones(len(rest))
+    if sim.water_model is not None:
+      full, filled = _full_saturation(sim, block)
+      vol *= filled / (block.config["porosity"] * vol.sum())  # the pore volume the particles fill
+    self._node_volume = arr(vol.astype(np.float32), float)
+    self._full_sat = arr(np.maximum(full, 0.1).astype(np.float32), float)
     self._porosity = wp.zeros(nw, dtype=float, device=dev)
     self._rho = wp.zeros(nw, dtype=float, device=dev)
     self._pmass = wp.zeros(nw, dtype=float, device=dev)
@@ -224,7 +251,8 @@ class SpongeVectorEnv(VectorEnv):
     if sim.water_model is not None:
       start, stop = self._sponge_block
       wp.launch(kernels._sponge_water, dim=nw,
-                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._porosity, self._rho, sim.sponge_state.saturation],
+                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._full_sat, self._porosity, self._rho,
+                        sim.sponge_state.saturation],
                 outputs=[self._absorbed, self._mean_sat], device=dev)
       if self._bowl_site >= 0:
         wp.launch(kernels._water_in_box, dim=nw,
