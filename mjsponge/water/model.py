@@ -247,7 +247,8 @@ class FluidState:
   x_ordered, v_ordered: the same in original particle order, between steps (the views' arrays).
   The rest is per-substep scratch: the sorted copies, density rho (kg/m^3), pressure p (Pa), the
   colour-field normal, acc_ext (m/s^2, the couplings' acceleration of the particles, 0 without
-  them), v_star (m/s, the velocity after the forces) and the XSPH smoothing vsmooth (m/s).
+  them), v_star (m/s, the velocity after the forces), the XSPH smoothing vsmooth (m/s) and near
+  (uint32, the colliders within the kernel's reach, one bit each, from the density pass).
   """
 
   def __init__(self, model: FluidModel, nworld: int, device):
@@ -262,6 +263,9 @@ class FluidState:
     self.pid_sorted = wp.zeros(N, dtype=int, device=device)
     self.rho, self.p = zf(), zf()
     self.normal = z3()
+    # bit c set: collider c is within the kernel's reach of the particle (density pass, poses at
+    # the substep's start); the force pass tests only those (colliders 32 and up: always)
+    self.near = wp.zeros(N, dtype=wp.uint32, device=device)
     self.acc_ext, self.v_star, self.vsmooth = z3(), z3(), z3()
     self.cells = CellSort(model.grid, nworld, model.n, device)
     self.x0 = wp.array(model.x0.astype(np.float32), dtype=wp.vec3, device=device)  # (n,) reset target

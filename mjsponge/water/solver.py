@@ -46,18 +46,43 @@ def gather_sorted(
   pid_out[i] = pid_in[j]
 
 
+NEAR_BITS = wp.constant(32)  # colliders a particle's `near` mask holds; later ones are always tested
+
+
+@wp.func
+def is_near(near: wp.uint32, cid: int):
+  """Whether collider cid may be within the kernel's reach, by the particle's `near` mask."""
+  if cid >= NEAR_BITS:
+    return True
+  return ((near >> wp.uint32(cid)) & wp.uint32(1)) != wp.uint32(0)
+
+
 @wp.func
 def wall_open_fraction(
-  walls: WallTables, colliders: Colliders, poses: ColliderPoses, worldid: int, ncollider: int, x: wp.vec3, h: float
+  walls: WallTables, colliders: Colliders, poses: ColliderPoses, worldid: int, ncollider: int, x: wp.vec3, h: float,
+  near: wp.uint32,
 ):
   """Product of (1 - psi) over walls: where walls meet (edges, corners), their solid regions
   overlap, and the union's kernel share is 1 - prod(1 - psi) rather than the sum."""
   open_frac = float(1.0)
   for cid in range(ncollider):
+    if not is_near(near, cid):
+      continue
     s = collider_sdf(colliders, poses, worldid, cid, x, h)
     if s[0] < h:
       open_frac *= 1.0 - table_lookup(walls.psi, walls.d0, walls.step, s[0])
   return open_frac
+
+
+@wp.func
+def near_colliders(colliders: Colliders, poses: ColliderPoses, worldid: int, ncollider: int, x: wp.vec3, h: float):
+  """The `near` mask of a particle at x: the colliders closer than the kernel's support h."""
+  near = wp.uint32(0)
+  for cid in range(wp.min(ncollider, NEAR_BITS)):
+    s = collider_sdf(colliders, poses, worldid, cid, x, h)
+    if s[0] < h:
+      near = near | (wp.uint32(1) << wp.uint32(cid))
+  return near
 
 
 @wp.kernel
@@ -78,6 +103,7 @@ def density_pressure(
   rho_out: wp.array(dtype=float),
   p_out: wp.array(dtype=float),
   normal_out: wp.array(dtype=wp.vec3),
+  near_out: wp.array(dtype=wp.uint32),
 ):
   worldid, k = wp.tid()
   mat = material[worldid % material.shape[0]]
@@ -97,7 +123,11 @@ def density_pressure(
         if d > 1.0e-9:
           nrm += r * (cubic_dw(d, h) / d)
   rho *= mat.mass
-  rho += mat.rho0 * (1.0 - wall_open_fraction(walls, colliders, poses, worldid, ncollider, xi, h))
+  # one sweep over the colliders per substep finds those within reach; the later sweeps of this
+  # substep at the same position and poses (here, and three in `fluid_forces`) test only them
+  near = near_colliders(colliders, poses, worldid, ncollider, xi, h)
+  near_out[i] = near
+  rho += mat.rho0 * (1.0 - wall_open_fraction(walls, colliders, poses, worldid, ncollider, xi, h, near))
   rho_out[i] = rho
   p_out[i] = tait_pressure(mat, rho)
   normal_out[i] = nrm * (h * mat.mass / mat.rho0)
@@ -120,6 +150,7 @@ def fluid_forces(
   rho_in: wp.array(dtype=float),
   p_in: wp.array(dtype=float),
   normal_in: wp.array(dtype=wp.vec3),
+  near_in: wp.array(dtype=wp.uint32),
   acc_ext_in: wp.array(dtype=wp.vec3),
   cell_start_in: wp.array(dtype=int),
   cell_end_in: wp.array(dtype=int),
@@ -188,8 +219,11 @@ def fluid_forces(
   # share of its density (Akinci 2012: p_i / rho_i^2 once, no mirrored second term, which would not
   # be conservative and makes water ring where walls meet); the gradient of the union's share
   # 1 - prod(1 - psi_k) weights each wall by the open share the others leave
-  open_all = wall_open_fraction(walls, colliders, poses_now, worldid, ncollider, xi, h)
+  near = near_in[i]
+  open_all = wall_open_fraction(walls, colliders, poses_now, worldid, ncollider, xi, h, near)
   for cid in range(ncollider):
+    if not is_near(near, cid):
+      continue
     s = collider_sdf(colliders, poses_now, worldid, cid, xi, h)
     if s[0] < h:
       nrm = wp.vec3(s[1], s[2], s[3])
@@ -216,6 +250,8 @@ def fluid_forces(
   # substep: one substep's kick threw drops back at up to 1.5 times their impact speed.
   d_rest = 0.5 * wp.pow(m / mat.rho0, 1.0 / 3.0)
   for cid in range(ncollider):
+    if not is_near(near, cid):
+      continue
     s = collider_sdf(colliders, poses_now, worldid, cid, xi, h)
     if s[0] < h:
       nrm = wp.vec3(s[1], s[2], s[3])
@@ -350,7 +386,7 @@ def densities(model: FluidModel, state: FluidState, cs: ColliderSet, poses: Coll
     density_pressure, dim=(state.nworld, model.n),
     inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, poses,
             state.x_sorted, c.cell_start, c.cell_end],
-    outputs=[state.rho, state.p, state.normal], device=state.x.device,
+    outputs=[state.rho, state.p, state.normal, state.near], device=state.x.device,
   )
 
 
@@ -359,7 +395,8 @@ def forces(model: FluidModel, state: FluidState, cs: ColliderSet, poses: Collide
   wp.launch(
     fluid_forces, dim=(state.nworld, model.n),
     inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, dt, poses,
-            state.x_sorted, state.v_sorted, state.rho, state.p, state.normal, state.acc_ext, c.cell_start, c.cell_end],
+            state.x_sorted, state.v_sorted, state.rho, state.p, state.normal, state.near, state.acc_ext, c.cell_start,
+            c.cell_end],
     outputs=[state.v_star, state.vsmooth, body_impulse], device=state.x.device,
   )
 
