@@ -38,19 +38,6 @@ REAL_TIME_MS = 1000.0 / 60.0
 TARGET_MS = 3.0  # the project's target for the paper's scene: 10x the paper
 
 
-def _sync(device):
-  wp.synchronize_device(device)
-
-
-def _time(fn, device, n):
-  _sync(device)
-  t = time.perf_counter()
-  for _ in range(n):
-    fn()
-  _sync(device)
-  return (time.perf_counter() - t) / n
-
-
 def sponge_spacing(nodes: int) -> float:
   """The lattice spacing (m) that gives the benchmark sponge about `nodes` nodes (nodes ~ 1/l^3)."""
   import numpy as np
@@ -73,7 +60,7 @@ def frame_case(particles, nodes, device, frames, width, height, render_too=True)
   sim.check_every = 10**9
   steps = max(1, round(1.0 / (60.0 * sim.timestep)))
   sim.step(steps)  # compiles and captures
-  sim_ms = _time(lambda: sim.step(steps), device, frames) * 1e3
+  sim_ms = render.seconds_per_call(lambda: sim.step(steps), device, frames) * 1e3
   out = {
     **render.describe(sim), "steps_per_frame": steps, "simulated_ms_per_frame": steps * sim.timestep * 1e3,
     "sim_ms_per_frame": sim_ms, "width": width, "height": height,
@@ -87,8 +74,8 @@ def frame_case(particles, nodes, device, frames, width, height, render_too=True)
       sim.step(steps)
       r.render_device()
 
-    out["sim_render_ms_per_frame"] = _time(frame, device, frames) * 1e3
-    out["render_ms"] = _time(r.render_device, device, frames) * 1e3
+    out["sim_render_ms_per_frame"] = render.seconds_per_call(frame, device, frames) * 1e3
+    out["render_ms"] = render.seconds_per_call(r.render_device, device, frames) * 1e3
   out["diverged_worlds"] = int(sim.diverged().sum())  # reported, not raised: the other cases still run
   nsub = out["substeps"] * steps
   out["particle_substeps_per_s"] = out["particles"] * nsub / (sim_ms * 1e-3)
@@ -124,7 +111,7 @@ def worlds_case(nworld, device, frames):
   sim.check_every = 10**9
   steps = max(1, round(1.0 / (60.0 * sim.timestep)))
   sim.step(steps)
-  s = _time(lambda: sim.step(steps), device, frames)
+  s = render.seconds_per_call(lambda: sim.step(steps), device, frames)
   diverged = int(sim.diverged().sum())
   return {
     "diverged_worlds": diverged,
@@ -158,7 +145,7 @@ def rigid_case(nworld, device, frames):
         run()
 
     step()
-    s = _time(step, device, frames)
+    s = render.seconds_per_call(step, device, frames)
   return {"nworld": nworld, "steps_per_frame": steps, "ms_per_frame": s * 1e3, "world_steps_per_s": nworld * steps / s}
 
 

@@ -74,7 +74,8 @@ def _sync(device):
   wp.synchronize_device(device)
 
 
-def _time(fn, device, n):
+def seconds_per_call(fn, device, n):
+  """Mean wall time of n calls of fn, the device synchronised before and after, s."""
   _sync(device)
   t = time.perf_counter()
   for _ in range(n):
@@ -103,7 +104,7 @@ def case_render(scene, device, frames, width=640, height=480):
   r = Renderer(sim, None, width, height)
   for _ in range(3):  # compile, capture, one replay
     r.render_device()
-  ms = _time(r.render_device, device, frames) * 1e3
+  ms = seconds_per_call(r.render_device, device, frames) * 1e3
   return {**describe(sim), "width": width, "height": height, "ms_per_frame": ms, "graph": bool(r._graph)}
 
 
@@ -118,13 +119,13 @@ def case_sim_render(scene, device, frames, width=640, height=480, hz=60.0):
   sim.step(steps)
   for _ in range(3):
     r.render_device()
-  sim_ms = _time(lambda: sim.step(steps), device, frames) * 1e3
+  sim_ms = seconds_per_call(lambda: sim.step(steps), device, frames) * 1e3
 
   def frame():
     sim.step(steps)
     r.render_device()
 
-  total_ms = _time(frame, device, frames) * 1e3
+  total_ms = seconds_per_call(frame, device, frames) * 1e3
   sim.check()
   return {
     **describe(sim), "width": width, "height": height, "display_hz": hz, "steps_per_frame": steps,
@@ -143,13 +144,13 @@ def case_batch(scene, device, frames, nworld=256, size=128):
   r = Renderer(sim, None, size, size)
   for _ in range(3):
     r.render_device()
-  s = _time(r.render_device, device, frames)
+  s = seconds_per_call(r.render_device, device, frames)
 
   def step_and_render():
     sim.step(1)
     r.render_device()
 
-  s2 = _time(step_and_render, device, frames)
+  s2 = seconds_per_call(step_and_render, device, frames)
   sim.check()
   return {
     **describe(sim), "width": size, "height": size, "ms_per_batch": s * 1e3, "images_per_s": nworld / s,
@@ -165,7 +166,7 @@ def case_cpu(scene, frames, width=160, height=120):
   sim.step(2)
   r = Renderer(sim, None, width, height)
   r.render_device()  # compile
-  s = _time(r.render_device, "cpu", frames)
+  s = seconds_per_call(r.render_device, "cpu", frames)
   return {**describe(sim), "width": width, "height": height, "s_per_frame": s}
 
 

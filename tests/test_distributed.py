@@ -203,7 +203,8 @@ def test_rsl_rl_multi_gpu_mode_is_on_and_keeps_the_ranks_policies_identical(runs
 
 def test_only_rank_0_writes_the_checkpoints_curve_and_plot(runs):
   r0, r1 = runs["train"]
-  assert sorted(r0["writes"]) == ["curve.json", "curve.png", "model_0.pt", "model_1.pt"]
+  # the curve after each of the two iterations (a run cut off keeps it), a checkpoint each, one plot
+  assert r0["writes"] == ["curve.json", "model_0.pt", "curve.json", "model_1.pt", "curve.png"]
   assert r1["writes"] == []
   assert runs["listed"] == ["curve.json", "curve.png", "model_0.pt", "model_1.pt"]
   assert runs["train_log"].count("iteration 0: mean return") == 1  # printed once, by rank 0
@@ -221,7 +222,7 @@ def test_resume_goes_on_from_the_checkpoint_on_every_rank(runs):
       assert v == saved["actor_state_dict"][name].flatten().tolist(), name
     assert rep["iteration"] == 2 and rep["curve"] == [0, 1, 2]
   assert r0["final_actor"] == r1["final_actor"] != [x for v in r0["loaded_actor"].values() for x in v]
-  assert r0["writes"] == ["model_2.pt", "curve.json", "curve.png"] and r1["writes"] == []
+  assert r0["writes"] == ["curve.json", "model_2.pt", "curve.png"] and r1["writes"] == []
   assert saved["iter"] == 1
   assert torch.load(runs["out"] / "model_2.pt", map_location="cpu", weights_only=False)["iter"] == 2
   curve = json.loads((runs["out"] / "curve.json").read_text())
