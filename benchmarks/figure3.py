@@ -14,9 +14,9 @@ and 1024 sponge nodes on a GTX 1080 Ti). Sweeps, all on `render.paper_scene` (a 
 Each case reports the simulation alone and the simulation plus the render, in ms per frame.
 References from the same run on the same card: Warp's own SPH example at each particle count, both
 as shipped (support radius = particle spacing) and at mjsponge's support radius of twice the
-spacing; and MuJoCo Warp stepping the rigid part of the squeeze scene alone (the sponge and the
-water's plugins removed, the sponge replaced by a box of its size and mass). On CUDA the
-simulation and the render are replayed as CUDA graphs. The JSON is written after every case.
+spacing; and MuJoCo Warp stepping the rigid part of the squeeze scene alone (`robot.rigid_spec`:
+the plugins removed, the sponge replaced by a box of its size and mass). On CUDA the simulation
+and the render are replayed as CUDA graphs. The JSON is written after every case.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ import warp as wp
 import fluid
 import render
 import results_file
+import robot
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SQUEEZE = os.path.join(ROOT, "models", "robots", "squeeze.xml")
@@ -83,27 +84,6 @@ def frame_case(particles, nodes, device, frames, width, height, render_too=True)
   return out
 
 
-def rigid_squeeze_spec():
-  """squeeze.xml with the plugins removed: the sponge a free box of its size and mass, no water."""
-  import mujoco
-
-  import mjsponge  # noqa: F401  registers the plugins, so that the file parses
-
-  spec = mujoco.MjSpec.from_file(SQUEEZE)
-  for body in spec.bodies:
-    if not body.plugin.active:
-      continue
-    cfg = dict(body.plugin.config)
-    body.plugin.active = False
-    if "size" in cfg and body.name == "sponge":
-      size = [float(v) for v in cfg["size"].split()]
-      body.add_freejoint()
-      body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=size, density=float(cfg.get("density", "30").split()[0]))
-  for p in list(spec.plugins):
-    spec.delete(p)
-  return spec
-
-
 def worlds_case(nworld, device, frames):
   import mjsponge
 
@@ -123,7 +103,7 @@ def worlds_case(nworld, device, frames):
 def rigid_case(nworld, device, frames):
   import mujoco_warp as mjw
 
-  mjm = rigid_squeeze_spec().compile()
+  mjm = robot.rigid_spec(SQUEEZE).compile()
   steps = max(1, round(1.0 / (60.0 * mjm.opt.timestep)))
   with wp.ScopedDevice(device):
     m = mjw.put_model(mjm)
@@ -175,12 +155,12 @@ def main():
   res = {"device": str(device), "device_name": device.name, "warp": wp.__version__, "paper_ms": PAPER_MS,
          "real_time_ms": REAL_TIME_MS, "target_ms": TARGET_MS, "particles": [], "nodes": [], "worlds": [],
          "warp_example_sph": [], "rigid": []}
-  todo = [("particles", n) for n in args.particles if "particles" in args.sweeps]
-  todo += [("nodes", n) for n in args.nodes if "nodes" in args.sweeps]
-  todo += [("worlds", n) for n in args.nworld if "worlds" in args.sweeps]
+  cases = [("particles", n) for n in args.particles if "particles" in args.sweeps]
+  cases += [("nodes", n) for n in args.nodes if "nodes" in args.sweeps]
+  cases += [("worlds", n) for n in args.nworld if "worlds" in args.sweeps]
   t_start = time.perf_counter()
-  for i, (sweep, n) in enumerate(todo):
-    tag = f"[{i + 1}/{len(todo)} {time.perf_counter() - t_start:5.0f} s]"
+  for i, (sweep, n) in enumerate(cases):
+    tag = f"[{i + 1}/{len(cases)} {time.perf_counter() - t_start:5.0f} s]"
     if sweep == "particles":
       r = frame_case(n, 1000, device, args.frames, w, h)
       res["particles"].append(r)

@@ -36,7 +36,7 @@ SCENES = {
 
 def _nbytes(arg) -> int:
   if isinstance(arg, wp.array):
-    return int(arg.capacity) if hasattr(arg, "capacity") and arg.capacity else int(arg.size * wp.types.type_size_in_bytes(arg.dtype))
+    return int(arg.size * wp.types.type_size_in_bytes(arg.dtype))
   cls = getattr(arg, "_cls", None)
   if cls is not None and hasattr(cls, "vars"):
     return sum(_nbytes(getattr(arg, name)) for name in cls.vars)
@@ -65,10 +65,7 @@ class LaunchBytes:
     key = kernel.key
     # MuJoCo Warp builds kernels inside functions: their module is named for the function
     self.group[key] = _group(getattr(kernel.func, "__module__", None) or kernel.module.name)
-    try:
-      self.mangled[kernel.get_mangled_name()] = key
-    except Exception:  # noqa: BLE001  older Warp: the key is the name
-      pass
+    self.mangled[kernel.get_mangled_name()] = key
     self.launches[key] += 1
     self.bytes[key] += sum(_nbytes(a) for a in list(inputs or ()) + list(outputs or ()))
 

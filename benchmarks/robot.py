@@ -22,18 +22,23 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "models", "robots", "panda_gripper.xml")
 
 
-def rigid_spec() -> mujoco.MjSpec:
-  """The scene with the sponge's plugin replaced by a rigid box of its size and density."""
+def rigid_spec(scene: str = SCENE) -> mujoco.MjSpec:
+  """The scene's rigid part: every plugin removed (water blocks leave nothing), the body "sponge"
+  a free box of its size and density (the sponge's default 30 kg/m^3 unless set)."""
   import mjsponge  # noqa: F401  registers the plugins, so that the file parses
 
-  spec = mujoco.MjSpec.from_file(SCENE)
-  body = spec.body("sponge")
-  size = [float(v) for v in dict(body.plugin.config)["size"].split()] if body.plugin.active else [0.03, 0.03, 0.02]
-  body.plugin.active = False
+  spec = mujoco.MjSpec.from_file(scene)
+  for body in spec.bodies:
+    if not body.plugin.active:
+      continue
+    cfg = dict(body.plugin.config)
+    body.plugin.active = False
+    if body.name == "sponge":
+      body.add_freejoint()
+      body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[float(v) for v in cfg["size"].split()],
+                    density=float(cfg.get("density", "30")))
   for p in list(spec.plugins):
     spec.delete(p)
-  body.add_freejoint()
-  body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=size, density=30.0)
   return spec
 
 

@@ -49,15 +49,14 @@ def _full_saturation(sim: Simulation, block):
   water's particles fill at that resolution, m^3 (the lattice's own volume times the porosity,
   less where the particle grid does not fit: a 1 cm grid fills a 3 cm thick sponge to 80%)."""
   from ..couplings.pores import pore_water  # pylint: disable=import-outside-toplevel
+  from ..water.sph import cubic_w_host  # pylint: disable=import-outside-toplevel
 
   dx, h = float(sim.water_model.spacing), float(sim.water_model.params.h)
   rest = sim.sponge_model.rest[block.start : block.stop]
   pts = pore_water(rest, block.lattice.surface, block.config["porosity"], 1.0, dx, "cpu")
   out = np.zeros(len(rest))
-  s = 8.0 / (np.pi * h**3)
-  for a in range(0, len(rest), 256):  # the cubic spline of docs/physics.md, "Kernel"
-    q = np.linalg.norm(rest[a : a + 256, None, :] - pts[None], axis=2) / h
-    w = np.where(q <= 0.5, s * (6 * q**3 - 6 * q**2 + 1), np.where(q <= 1.0, 2 * s * np.clip(1 - q, 0, None) ** 3, 0.0))
+  for a in range(0, len(rest), 256):
+    w = cubic_w_host(np.linalg.norm(rest[a : a + 256, None, :] - pts[None], axis=2), h)
     # particles of mass rho0 dx^3 at number density porosity / dx^3 read saturation dx^3 sum W / porosity
     out[a : a + 256] = dx**3 * w.sum(1) / block.config["porosity"]
   return out, len(pts) * dx**3

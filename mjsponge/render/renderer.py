@@ -36,6 +36,7 @@ import warp as wp
 from . import raymarch, shading
 from .bodies import RENDERED_GROUPS, body_camera
 from ..grid import CellSort
+from ..water.sph import cubic_w_host
 
 MAX_SIZE = 8192  # pixels per side
 DEFAULT_FOVY = 45.0  # degrees, MuJoCo's default
@@ -159,14 +160,6 @@ def default_camera(sim, fovy: float = DEFAULT_FOVY) -> mujoco.MjvCamera:
   cam.distance = 1.05 * radius / math.sin(math.radians(0.5 * fovy))
   cam.azimuth, cam.elevation = FREE_AZIMUTH, FREE_ELEVATION
   return cam
-
-
-def _cubic_w(r: float, h: float) -> float:
-  """The SPH cubic kernel (`water.sph.cubic_w`) on the host."""
-  q, s = r / h, 8.0 / (math.pi * h**3)
-  if q <= 0.5:
-    return s * (6.0 * q**3 - 6.0 * q**2 + 1.0)
-  return 2.0 * s * (1.0 - q) ** 3 if q <= 1.0 else 0.0
 
 
 def _camera_names(mjm) -> list:
@@ -502,7 +495,7 @@ class Renderer:
     p.w = wp.zeros(N, dtype=float)
     # a lone particle: a drop of its own volume, radius r, where its field crosses the surface level
     r = (3.0 / (4.0 * math.pi)) ** (1.0 / 3.0) * m.spacing
-    p.spray_weight = max(float(self.style.water_iso / (p.volume * _cubic_w(r, p.h))), 1.0)
+    p.spray_weight = max(float(self.style.water_iso / (p.volume * float(cubic_w_host(r, p.h)))), 1.0)
     p.spray_count = float(self.style.spray_neighbours)
     self._particles = p
     self._hidden_key = ncell

@@ -60,8 +60,7 @@ def _solve_tet(
 
   The four nodes stay in registers across the seven projections and are read and written once:
   the projections depend on each other, so a global round trip per projection made a colour
-  pass wait on seven memory latencies (measured: 9 us per pass on an H200). The arithmetic is
-  the same as projecting through memory, to the bit."""
+  pass wait on seven memory latencies (measured: 9 us per pass on an H200)."""
   loc = tets.nodes[t]
   base = worldid * nnode
   ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)

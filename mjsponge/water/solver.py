@@ -75,14 +75,22 @@ def wall_open_fraction(
 
 
 @wp.func
-def near_colliders(colliders: Colliders, poses: ColliderPoses, worldid: int, ncollider: int, x: wp.vec3, h: float):
-  """The `near` mask of a particle at x: the colliders closer than the kernel's support h."""
+def wall_open_fraction_marking(
+  walls: WallTables, colliders: Colliders, poses: ColliderPoses, worldid: int, ncollider: int, x: wp.vec3, h: float,
+  near_out: wp.array(dtype=wp.uint32), i: int,
+):
+  """`wall_open_fraction` over every collider, writing particle i's `near` mask on the way: the
+  colliders closer than the kernel's support h."""
   near = wp.uint32(0)
-  for cid in range(wp.min(ncollider, NEAR_BITS)):
+  open_frac = float(1.0)
+  for cid in range(ncollider):
     s = collider_sdf(colliders, poses, worldid, cid, x, h)
     if s[0] < h:
-      near = near | (wp.uint32(1) << wp.uint32(cid))
-  return near
+      open_frac *= 1.0 - table_lookup(walls.psi, walls.d0, walls.step, s[0])
+      if cid < NEAR_BITS:
+        near = near | (wp.uint32(1) << wp.uint32(cid))
+  near_out[i] = near
+  return open_frac
 
 
 @wp.kernel
@@ -123,11 +131,9 @@ def density_pressure(
         if d > 1.0e-9:
           nrm += r * (cubic_dw(d, h) / d)
   rho *= mat.mass
-  # one sweep over the colliders per substep finds those within reach; the later sweeps of this
-  # substep at the same position and poses (here, and three in `fluid_forces`) test only them
-  near = near_colliders(colliders, poses, worldid, ncollider, xi, h)
-  near_out[i] = near
-  rho += mat.rho0 * (1.0 - wall_open_fraction(walls, colliders, poses, worldid, ncollider, xi, h, near))
+  # this sweep over the colliders finds those within reach; the later sweeps of this substep at
+  # the same position and poses (three in `fluid_forces`) test only them
+  rho += mat.rho0 * (1.0 - wall_open_fraction_marking(walls, colliders, poses, worldid, ncollider, xi, h, near_out, i))
   rho_out[i] = rho
   p_out[i] = tait_pressure(mat, rho)
   normal_out[i] = nrm * (h * mat.mass / mat.rho0)

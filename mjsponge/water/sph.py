@@ -55,7 +55,8 @@ def cohesion_c(r: float, h: float):
   return 0.0
 
 
-def _np_w(r, h):
+def cubic_w_host(r, h):
+  """`cubic_w` on the host, for numpy arrays or floats."""
   q = r / h
   s = 8.0 / (np.pi * h**3)
   return np.where(q <= 0.5, s * (6 * q**3 - 6 * q**2 + 1), np.where(q <= 1.0, 2 * s * (1 - q) ** 3, 0.0))
@@ -112,7 +113,7 @@ def wall_table(spacing: float, h: float, n: int = 96) -> WallTable:
       for a, da in enumerate(d):
         rz = da - bz
         r = np.sqrt(bx**2 + by**2 + rz**2)
-        w = _np_w(r, h)
+        w = cubic_w_host(r, h)
         dw = _np_dw(r, h)
         safe = np.maximum(r, 1e-12)
         psi[a] += w.sum()
