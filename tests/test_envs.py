@@ -235,19 +235,18 @@ def test_squeezing_moves_water_into_the_bowl():
   env = SpongeVectorEnv("Squeeze-v0", num_envs=1, device="cpu", randomize="off", autoreset=False)
   env.reset(seed=0)
   start = env.water_state()
-  counted = [env.sim.sponges["sponge"].absorbed_mass()[0]]
+  counted = env.sim.sponges["sponge"].absorbed_mass()[0]
   close = np.array([[0.0, 0.0, 0.0, -1.0]], np.float32)
   for _ in range(25):
     obs, r, te, tr, info = env.step(close)
     assert not te[0] and np.isfinite(obs).all()
   assert not env.sim.diverged()[0]
   end = env.water_state()
-  counted.append(env.sim.sponges["sponge"].absorbed_mass()[0])
   assert end["absorbed"][0] < start["absorbed"][0]
   assert end["bowl"][0] - start["bowl"][0] > 0.05 * start["absorbed"][0], (start, end)
   # the observation's absorbed water (node saturations, on the device) against the particles
   # counted inside the surface, at rest: it read 30% low before it allowed for the kernel cut at
   # the sponge's faces (1.7% now). Squeezed it reads high (+24% here: rest volumes, and water
   # just squeezed out still within a kernel of the nodes); docs/envs.md says so
-  assert abs(start["absorbed"][0] - counted[0]) < 0.05 * counted[0], (start["absorbed"][0], counted[0])
+  assert abs(start["absorbed"][0] - counted) < 0.05 * counted, (start["absorbed"][0], counted)
   env.close()
