@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import mjsponge
-from mjsponge.sponge import lattice, solver as sponge_solver
+from mjsponge.sponge import lattice, shapes, solver as sponge_solver
 from mjsponge.sponge import model as sponge
 
 ROOT = os.path.dirname(os.path.dirname(__file__))
@@ -26,44 +26,95 @@ def _check_colouring(lat):
 
 def test_box_lattice_colouring_and_geometry():
   l = 0.01
-  lat = lattice.build(np.array([0.05, 0.04, 0.03]), l)
+  half = np.array([0.05, 0.04, 0.03])
+  lat = lattice.build(shapes.box(half), l)
   counts = _check_colouring(lat)
-  interior = np.all(np.abs(lat.rest) < np.array([0.05, 0.04, 0.03]) - 1.01 * l, 1)
+  interior = np.all(np.abs(lat.rest) < half - 1.01 * l, 1)
   assert interior.sum() > 50 and np.all(counts[interior] == 24)
   p = lat.rest[lat.tets]
+  inner = np.all(np.abs(p) < half - 1e-9, (1, 2))  # tets with no node on the surface
+  assert inner.sum() > lat.ntet / 3
   vol = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) / 6
-  np.testing.assert_allclose(np.abs(vol), l**3 / 12, rtol=1e-9)
-  np.testing.assert_allclose(np.linalg.norm(p[:, 1] - p[:, 0], axis=1), l)  # A-A edge
-  np.testing.assert_allclose(np.linalg.norm(p[:, 3] - p[:, 2], axis=1), l)  # B-B edge
+  np.testing.assert_allclose(np.abs(vol), lat.volumes, rtol=1e-9)
+  np.testing.assert_allclose(lat.volumes[inner], l**3 / 12, rtol=1e-9)
+  q = p[inner]
+  np.testing.assert_allclose(np.linalg.norm(q[:, 1] - q[:, 0], axis=1), l)  # A-A edge
+  np.testing.assert_allclose(np.linalg.norm(q[:, 3] - q[:, 2], axis=1), l)  # B-B edge
   for a, b in ((0, 2), (0, 3), (1, 2), (1, 3)):
-    np.testing.assert_allclose(np.linalg.norm(p[:, b] - p[:, a], axis=1), np.sqrt(3) / 2 * l)
-  # the class rest matrices invert every tet's rest edges
-  qinv = sponge.class_qinv(l)[lat.tet_class]
-  q = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
-  np.testing.assert_allclose(q @ qinv, np.broadcast_to(np.eye(3), q.shape), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(q[:, b] - q[:, a], axis=1), np.sqrt(3) / 2 * l)
+  # the rest matrices invert every tet's rest edges
+  e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
+  np.testing.assert_allclose(e @ lat.qinv, np.broadcast_to(np.eye(3), e.shape), atol=1e-9)
 
 
-@pytest.mark.parametrize("shape", ["sphere", "cylinder"])
-def test_shaped_lattice_colouring(shape):
-  r = 0.04
-  if shape == "sphere":
-    inside = lambda c: np.linalg.norm(c, axis=1) <= r
-  else:
-    inside = lambda c: np.hypot(c[:, 0], c[:, 1]) <= r
-  lat = lattice.build(np.array([r, r, r]), 0.01, inside)
+def _icosphere(r, levels):
+  """An outward-wound triangle sphere of radius r (the icosahedron split `levels` times)."""
+  t = (1 + 5**0.5) / 2
+  v = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
+  v = [np.array(p, float) / np.linalg.norm(p) for p in v]
+  f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+       [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+  for _ in range(levels):
+    mids, nf = {}, []
+
+    def mid(a, b):
+      if (min(a, b), max(a, b)) not in mids:
+        m = v[a] + v[b]
+        v.append(m / np.linalg.norm(m))
+        mids[(min(a, b), max(a, b))] = len(v) - 1
+      return mids[(min(a, b), max(a, b))]
+
+    for a, b, c in f:
+      ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+      nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+    f = nf
+  return np.array(v) * r, np.array(f)
+
+
+CONFORMING = {
+  # shape, spacing, volume tolerance: boxes exactly; curved faces lose the sagitta of the
+  # triangles between their surface nodes, about (l / R)^2 / 4 of the volume
+  "box-10x8x6cm-1cm": (lambda: shapes.box([0.05, 0.04, 0.03]), 0.01, 1e-9),
+  "box-4.3x3.1x2.7cm-1cm": (lambda: shapes.box([0.0215, 0.0155, 0.0135]), 0.01, 1e-9),
+  "box-4cm-5mm": (lambda: shapes.box([0.02, 0.02, 0.02]), 0.005, 1e-9),
+  "sphere-r4cm-1cm": (lambda: shapes.sphere(0.04), 0.01, 0.02),
+  "sphere-r3cm-5mm": (lambda: shapes.sphere(0.03), 0.005, 0.02),
+  "mesh-icosphere-r4cm-1cm": (lambda: shapes.mesh(*_icosphere(0.04, 4), "cpu"), 0.01, 0.02),
+  "mesh-box-5x3.3x2.1cm-5mm": (lambda: shapes.mesh(*_box_mesh([0.025, 0.0165, 0.0105]), "cpu"), 0.005, 1e-6),
+}
+
+
+def _box_mesh(half):
+  corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * half
+  quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+  return corners, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+
+
+@pytest.mark.parametrize("case", list(CONFORMING))
+def test_lattice_conforms_to_its_shape(case):
+  make, l, tol = CONFORMING[case]
+  shape = make()
+  lat = lattice.build(shape, l)
   _check_colouring(lat)
-  assert np.all(inside(lat.rest[lat.tets].mean(1)))
-
-
-def test_surface_is_closed_and_outward():
-  lat = lattice.build(np.array([0.03, 0.02, 0.02]), 0.01)
+  # the tets fill the shape's volume, and the mass is density times that volume
+  assert lat.tet_volume() == pytest.approx(shape.volume, rel=tol)
+  assert lat.node_volumes().sum() == pytest.approx(shape.volume, rel=tol)
+  # the boundary nodes lie on the surface (within 1% of the spacing), and the boundary is closed
+  d = np.abs(shape.distance(lat.rest[lat.surface_nodes]))
+  assert d.max() < 0.01 * l, f"a surface node {d.max() / l:.3f} spacings off the surface"
+  assert np.all(shape.distance(lat.rest) < 0.01 * l)
   tri = lat.surface
-  edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
-  _, counts = np.unique(edges, axis=0, return_counts=True)
-  assert np.all(counts == 2), "every surface edge is shared by two triangles"
   a, b, c = lat.rest[tri[:, 0]], lat.rest[tri[:, 1]], lat.rest[tri[:, 2]]
-  enclosed = np.einsum("ij,ij->", a, np.cross(b, c)) / 6
-  assert enclosed == pytest.approx(lat.tet_volume(), rel=1e-9)
+  assert np.einsum("ij,ij->", a, np.cross(b, c)) / 6 == pytest.approx(lat.tet_volume(), rel=1e-9)
+  assert lat.volumes.min() > 0.1 * l**3 / 12  # no tet squashed flat at the surface
+
+
+def test_sponge_mass_is_density_times_the_shape_volume():
+  sim = mjsponge.load(SHAPED, device="cpu")
+  for name, volume in (("ball", 4 / 3 * np.pi * 0.03**3), ("brick", 0.06 * 0.04 * 0.04)):
+    view = sim.sponges[name]
+    mass = sim.sponge_model.block_mass[0, list(sim.sponges).index(name)]
+    assert mass == pytest.approx(view.block.config["density"] * volume, rel=0.035 if name == "ball" else 1e-6)
 
 
 FREE = """
@@ -95,15 +146,15 @@ def elastic_energy(sim, x):
   mu, la = sponge.lame(cfg["young"], cfg["poisson"])
   p = x[lat.tets]
   P = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
-  F = P @ sponge.class_qinv(lat.spacing)[lat.tet_class]
+  F = P @ lat.qinv
   S = np.transpose(F, (0, 2, 1)) @ F
-  v0 = lat.spacing**3 / 12
+  v0 = lat.volumes
   e = 0.0
   for i in range(3):
-    e += 0.5 * 2 * mu * v0 * ((np.sqrt(S[:, i, i]) - 1) ** 2).sum()
+    e += 0.5 * 2 * mu * (v0 * (np.sqrt(S[:, i, i]) - 1) ** 2).sum()
   for i, j in ((0, 1), (0, 2), (1, 2)):
-    e += 0.5 * mu * v0 * ((S[:, i, j] / np.sqrt(S[:, i, i] * S[:, j, j])) ** 2).sum()
-  e += 0.5 * la * v0 * ((np.linalg.det(F) - 1) ** 2).sum()
+    e += 0.5 * mu * (v0 * (S[:, i, j] / np.sqrt(S[:, i, i] * S[:, j, j])) ** 2).sum()
+  e += 0.5 * la * (v0 * (np.linalg.det(F) - 1) ** 2).sum()
   return e
 
 
@@ -468,7 +519,7 @@ def test_sponge_shapes_from_a_geom_and_a_mesh():
   x = ball.rest_positions()[0] - np.array([0.0, 0.0, 0.2])
   centroids = x[ball.tets()].mean(1)
   assert np.all(np.linalg.norm(centroids, axis=1) <= 0.03 + 1e-9)
-  assert ball.volume()[0] == pytest.approx(4 / 3 * np.pi * 0.03**3, rel=0.35)
+  assert ball.volume()[0] == pytest.approx(4 / 3 * np.pi * 0.03**3, rel=0.035)  # (l / R)^2 / 4 short
   brick = sim.sponges["brick"]
   xb = brick.rest_positions()[0] - np.array([0.2, 0.0, 0.2])
   assert np.all(np.abs(xb[brick.tets()].mean(1)) <= np.array([0.03, 0.02, 0.02]) + 1e-9)

@@ -421,9 +421,7 @@ class PoreCoupling:
     h_s = 0.0
     for b in sm.blocks:
       lat = b.lattice
-      v = np.zeros(lat.nnode)
-      np.add.at(v, lat.tets.ravel(), lat.spacing**3 / 48.0)  # a quarter of each tet's l^3 / 12
-      vol[b.start : b.stop] = v
+      vol[b.start : b.stop] = lat.node_volumes()
       surface[b.start + lat.surface_nodes] = 1
       # the suction sums sample the lattice: a kernel narrower than two spacings sees a node or
       # two and draws water up only part of the way (water at 5 mm in a 1 cm lattice rose 3.0 cm

@@ -33,15 +33,6 @@ BURST = 3.0  # a sponge whose extent grows past this many times its largest rest
 RANDOMIZE = ("reset", "init", "off")
 
 
-def _node_volumes(rest: np.ndarray, tets: np.ndarray) -> np.ndarray:
-  """(nnode,) rest volume of each node: a quarter of each tet it belongs to, m^3."""
-  a, b, c, d = (rest[tets[:, i]] for i in range(4))
-  v = np.abs(np.einsum("ij,ij->i", b - a, np.cross(c - a, d - a))) / 6.0
-  out = np.zeros(len(rest))
-  np.add.at(out, tets.ravel(), np.repeat(v / 4.0, 4))
-  return out
-
-
 def _full_saturation(sim: Simulation, block):
   """(nnode,) the saturation each node of `block` reads with its pores full, at rest: the SPH sum
   is cut where the kernel leaves the sponge, so a face node of a full sponge reads about half and
@@ -153,7 +144,7 @@ class SpongeVectorEnv(VectorEnv):
     self._goal = arr(np.asarray(t.goal or (0.0,), np.float32), float)
     block = view.block
     self._sponge_block = (block.start, block.stop)
-    vol = _node_volumes(rest, block.lattice.tets)
+    vol = block.lattice.node_volumes()
     full = np.ones(len(rest))
     if sim.water_model is not None:
       full, filled = _full_saturation(sim, block)

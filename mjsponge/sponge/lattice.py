@@ -10,9 +10,10 @@ colours, so each colour is a conflict-free parallel pass (docs/physics.md, "Spon
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
 
 import numpy as np
+
+from . import shapes
 
 NCOLOR = 24
 
@@ -50,7 +51,9 @@ class Lattice:
 
   rest: (nnode, 3) node positions, m.
   tets: (ntet, 4) node indices, ordered p0..p3 as in docs/physics.md.
-  tet_class: (ntet,) class index 0..11 (its rest matrix Q0^-1 R^T / l makes det F = 1 at rest).
+  tet_class: (ntet,) class index 0..11.
+  qinv: (ntet, 3, 3) inverse rest edge matrices [p1 - p0 | p2 - p0 | p3 - p0]^-1, 1/m (F = I at rest).
+  volumes: (ntet,) rest volumes, m^3 (l^3 / 12 inside; the tets that reach the surface differ).
   color: (ntet,) colour 0..23; tets sorted by colour; color_start (25,) offsets.
   surface: (ntri, 3) outward-facing boundary triangles; surface_nodes: node ids on the boundary.
   """
@@ -59,6 +62,8 @@ class Lattice:
   rest: np.ndarray
   tets: np.ndarray
   tet_class: np.ndarray
+  qinv: np.ndarray
+  volumes: np.ndarray
   color: np.ndarray
   color_start: np.ndarray
   surface: np.ndarray
@@ -73,19 +78,36 @@ class Lattice:
     return len(self.tets)
 
   def tet_volume(self) -> float:
-    return self.ntet * self.spacing**3 / 12.0
+    return float(self.volumes.sum())
+
+  def node_volumes(self) -> np.ndarray:
+    """(nnode,) a quarter of the volume of each tet a node belongs to, m^3."""
+    out = np.zeros(self.nnode)
+    np.add.at(out, self.tets.ravel(), np.repeat(self.volumes / 4.0, 4))
+    return out
 
 
-def build(half: np.ndarray, spacing: float, inside: Callable[[np.ndarray], np.ndarray] | None = None) -> Lattice:
-  """Lattice over the box [-half, half] (body frame); `inside(points) -> bool` trims the shape.
+# nodes closer to the surface than this many spacings are moved onto it; a tet is kept when one
+# of its nodes lies deeper (docs/physics.md: the tets that reach the surface keep at least a
+# sixth of the regular tet's volume)
+SNAP = 0.5
+# the least volume of a tet at the surface, as a fraction of the regular tet's
+MIN_VOLUME = 0.1
 
-  A nodes lie on the corners of cells of pitch `spacing` covering the box, B nodes at the cell
-  centres; tets whose centroid is outside the shape are dropped, then nodes with no tet.
+
+def build(shape: shapes.Shape, spacing: float) -> Lattice:
+  """Lattice filling `shape` (body frame), its boundary on the shape's surface.
+
+  A nodes lie on the corners of cells of pitch `spacing`, centred on the shape's bounding box,
+  B nodes at the cell centres. Nodes within SNAP spacings of the surface, or outside it, move
+  onto it; the tets kept are those with a node deeper than that, so every boundary face joins
+  three moved nodes and the boundary is a triangulation of the surface.
   """
-  half = np.asarray(half, dtype=float)
+  half = np.asarray(shape.half, dtype=float)
   l = float(spacing)
-  ncell = np.maximum(np.ceil(2 * half / l - 1e-9).astype(int), 1)
-  origin = -0.5 * ncell * l  # the cells are centred on the body
+  # the cells that cover the box and one more on each side: a kept tet reaches a spacing out
+  ncell = np.maximum(np.ceil(2 * half / l - 1e-9).astype(int), 1) + 2
+  origin = -0.5 * ncell * l
   na = ncell + 1
   nb = ncell
   a_count = int(np.prod(na))
@@ -121,10 +143,10 @@ def build(half: np.ndarray, spacing: float, inside: Callable[[np.ndarray], np.nd
   tets = np.concatenate(tets)
   tclass = np.concatenate(tclass)
   tcolor = np.concatenate(tcolor)
-  centroid = pos[tets].mean(1)
-  keep = np.all(np.abs(centroid) <= half + 1e-9, 1)
-  if inside is not None:
-    keep &= inside(centroid)
+  dist = shape.distance(pos)
+  reach = SNAP * l * (1.0 - 1e-6)  # a node half a spacing deep, as in a 1-spacing slab, stays
+  deep = dist < -reach
+  keep = deep[tets].any(1)
   tets, tclass, tcolor = tets[keep], tclass[keep], tcolor[keep]
   if len(tets) == 0:
     raise ValueError("the sponge shape holds no lattice tetrahedron; lower the spacing")
@@ -132,12 +154,37 @@ def build(half: np.ndarray, spacing: float, inside: Callable[[np.ndarray], np.nd
   remap = np.full(len(pos), -1)
   remap[used] = np.arange(len(used))
   tets = remap[tets]
-  pos = pos[used]
+  pos, deep = pos[used], deep[used]
+  lattice_pos = pos.copy()
+  target = pos.copy()
+  target[~deep] = shape.project(pos[~deep], reach)
   order = np.argsort(tcolor, kind="stable")
   tets, tclass, tcolor = tets[order], tclass[order], tcolor[order]
+
+  def edge_matrices(p):
+    return np.stack([p[tets[:, i]] - p[tets[:, 0]] for i in (1, 2, 3)], -1)
+
+  # the lattice's own orientation of each tet (classes differ in handedness)
+  sign = np.sign(np.linalg.det(edge_matrices(lattice_pos)))
+  # a moved node whose tets would turn (nearly) flat goes part of the way: faces slanted to the
+  # lattice, or edges sharper than a spacing resolves
+  part = np.ones(len(pos))
+  for _ in range(30):
+    pos = lattice_pos + part[:, None] * (target - lattice_pos)
+    volumes = np.linalg.det(edge_matrices(pos)) * sign / 6.0
+    flat = volumes < MIN_VOLUME * l**3 / 12.0
+    if not flat.any():
+      break
+    part[np.unique(tets[flat])] *= 0.7
+  if flat.any():
+    raise ValueError(
+      f"{int(flat.sum())} of the lattice's tets turn inside out on the shape's surface; "
+      "lower the spacing (the shape has features thinner than it)"
+    )
+  edges = edge_matrices(pos)
   color_start = np.searchsorted(tcolor, np.arange(NCOLOR + 1))
   surface = boundary_triangles(pos, tets)
-  return Lattice(l, pos, tets, tclass, tcolor, color_start, surface, np.unique(surface))
+  return Lattice(l, pos, tets, tclass, np.linalg.inv(edges), volumes, tcolor, color_start, surface, np.unique(surface))
 
 
 def boundary_triangles(pos: np.ndarray, tets: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ import warp as wp
 
 from .. import geometry
 from ..loading.config import MAX_PER_WORLD, ConfigError
-from . import lattice
+from . import lattice, shapes
 
 NCON = 7  # constraints per tet: 3 stretch, 3 shear, 1 volume
 
@@ -35,7 +35,7 @@ class TetModel:
   """The lattice's tets, sorted by colour; arrays (ntet,) unless noted."""
 
   nodes: wp.array(dtype=wp.vec4i)
-  qinv: wp.array(dtype=wp.mat33)  # rest-shape inverse of the tet's class (Q0^-1 R^T / l)
+  qinv: wp.array(dtype=wp.mat33)  # inverse rest edge matrix [p1 - p0 | p2 - p0 | p3 - p0]^-1, 1/m
   volume: wp.array(dtype=float)  # rest volume V0, m^3
   k_stretch: wp.array2d(dtype=float)  # (1 or nworld, ntet) normalised stiffnesses, Pa
   k_shear: wp.array2d(dtype=float)
@@ -116,11 +116,6 @@ def lame(young: float, poisson: float):
   return mu, lam
 
 
-def class_qinv(spacing: float) -> np.ndarray:
-  """(12, 3, 3): Q_c^-1 = Q0^-1 R^T / l for each class: one matrix swizzled per class."""
-  return np.stack([lattice.Q0_INV @ lattice.class_rotation(*c).T / spacing for c in lattice.classes()])
-
-
 def _nworld_of(values: list) -> int:
   return max(len(a) for v in values for a in v.values())
 
@@ -131,10 +126,7 @@ def node_mass(model: SpongeModel, w: int) -> np.ndarray:
   for bi, b in enumerate(model.blocks):
     rho = model.values[bi]["density"]
     rho = float(rho[w % len(rho)])
-    lat = b.lattice
-    part = np.zeros(lat.nnode)
-    np.add.at(part, lat.tets.ravel(), rho * (lat.spacing**3 / 12.0) / 4.0)
-    nm[b.start : b.stop] = part
+    nm[b.start : b.stop] = rho * b.lattice.node_volumes()
   return nm
 
 
@@ -172,8 +164,8 @@ def material_arrays(model: SpongeModel, device):
   model.block_mass = np.asarray(smass)
 
 
-def _shape_inside(mjm, name: str, source: str, body: str, device):
-  """(half extents, inside(points) in the shape's frame) for a geom or mesh asset name."""
+def _shape(mjm, name: str, source: str, body: str, device) -> shapes.Shape:
+  """The sponge shape of a geom or mesh asset name, in the shape's frame."""
   gid = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_GEOM, name)
   mid = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_MESH, name)
   if gid < 0 and mid < 0:
@@ -181,18 +173,15 @@ def _shape_inside(mjm, name: str, source: str, body: str, device):
   if gid >= 0 and mjm.geom_type[gid] != geometry.GEOM_MESH:
     t, size = int(mjm.geom_type[gid]), mjm.geom_size[gid].copy()
     if t == geometry.GEOM_SPHERE:
-      return np.full(3, size[0]), lambda p: np.linalg.norm(p, axis=1) <= size[0]
+      return shapes.sphere(size[0])
     if t == geometry.GEOM_BOX:
-      return size, lambda p: np.all(np.abs(p) <= size, 1)
+      return shapes.box(size)
     if t == geometry.GEOM_ELLIPSOID:
-      return size, lambda p: np.linalg.norm(p / size, axis=1) <= 1.0
+      return shapes.ellipsoid(size)
     if t == geometry.GEOM_CYLINDER:
-      return np.array([size[0], size[0], size[1]]), lambda p: (np.hypot(p[:, 0], p[:, 1]) <= size[0]) & (np.abs(p[:, 2]) <= size[1])
+      return shapes.cylinder(size[0], size[1])
     if t == geometry.GEOM_CAPSULE:
-      def cap(p):
-        z = np.clip(p[:, 2], -size[1], size[1])
-        return np.linalg.norm(p - np.stack([0 * z, 0 * z, z], 1), axis=1) <= size[0]
-      return np.array([size[0], size[0], size[0] + size[1]]), cap
+      return shapes.capsule(size[0], size[1])
     raise ConfigError(source, body, "shape", f"geom '{name}' of type {mujoco.mjtGeom(t).name} cannot shape a sponge")
   if mid < 0:
     mid = int(mjm.geom_dataid[gid])
@@ -201,10 +190,9 @@ def _shape_inside(mjm, name: str, source: str, body: str, device):
   # MuJoCo stores mesh vertices in the mesh's inertial frame; the sponge takes the asset's own
   rot = np.zeros(9)
   mujoco.mju_quat2Mat(rot, mjm.mesh_quat[mid])
-  verts = (np.asarray(mjm.mesh_vert[va : va + vn]) @ rot.reshape(3, 3).T + mjm.mesh_pos[mid]).astype(np.float32)
+  verts = np.asarray(mjm.mesh_vert[va : va + vn]) @ rot.reshape(3, 3).T + mjm.mesh_pos[mid]
   faces = np.asarray(mjm.mesh_face[fa : fa + fn], dtype=np.int32).reshape(-1, 3)
-  half = np.abs(verts).max(0)
-  return half, lambda p: geometry.points_inside(verts, faces, p, device)
+  return shapes.mesh(verts, faces, device)
 
 
 def _pins(spec, world, colliders, mjm, mjd, source, device):
@@ -262,12 +250,12 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
     cfg = s.config
     l = cfg["spacing"]
     if cfg["shape"]:
-      half, inside = _shape_inside(mjm, cfg["shape"], source, s.body, device)
+      shape = _shape(mjm, cfg["shape"], source, s.body, device)
     else:
       if cfg["size"] is None:
         raise ConfigError(source, s.body, "size", "is required unless 'shape' names a geom or mesh")
-      half, inside = np.asarray(cfg["size"]), None
-    cells = np.maximum(np.ceil(2 * np.asarray(half) / l - 1e-9), 1)
+      shape = shapes.box(cfg["size"])
+    cells = np.maximum(np.ceil(2 * shape.half / l - 1e-9), 1)
     estimate = int(np.prod(cells + 1) + np.prod(cells))  # the box's nodes, before the shape trims them
     if estimate > MAX_PER_WORLD:
       raise ConfigError(
@@ -275,7 +263,7 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
         f"the sponge needs about {estimate} lattice nodes per world, more than the cap of {MAX_PER_WORLD}; raise the spacing",
       )
     try:
-      lat = lattice.build(half, l, inside)
+      lat = lattice.build(shape, l)
     except ValueError as e:
       raise ConfigError(source, s.body, "spacing", str(e)) from None
     world = lat.rest @ s.xmat.T + s.xpos
@@ -299,11 +287,10 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
   order = np.argsort(color, kind="stable")
   tets, color = tets[order], color[order]
   tm = TetModel()
-  # one constant rest matrix per class, swizzled: store each tet's class matrix
-  qinv = np.concatenate([class_qinv(b.lattice.spacing)[b.lattice.tet_class] for b in blocks])[order]
+  qinv = np.concatenate([b.lattice.qinv for b in blocks])[order]
   tm.nodes = wp.array(tets.astype(np.int32), dtype=wp.vec4i, device=device)
   tm.qinv = wp.array(qinv.astype(np.float32), dtype=wp.mat33, device=device)
-  vol = np.concatenate([np.full(b.lattice.ntet, b.lattice.spacing**3 / 12.0) for b in blocks])[order]
+  vol = np.concatenate([b.lattice.volumes for b in blocks])[order]
   tm.volume = wp.array(vol.astype(np.float32), dtype=float, device=device)
   pc = np.concatenate(pin_c)
   nm = NodeModel()
