@@ -366,7 +366,10 @@ def test_compression_recovers_young_and_poisson():
   inner = np.all(np.abs(rest - rest.mean(0)) < 0.011, 1)
   X = np.c_[rest[inner] - rest[inner].mean(0), np.ones(inner.sum())]
   F = np.linalg.lstsq(X, cur[inner], rcond=None)[0][:3].T
-  nu = -0.5 * (F[0, 0] + F[1, 1] - 2.0) / (F[2, 2] - 1.0)
+  # the stretch of F = R U: the pressed block turns slowly about z (NOTES.md), which is no strain
+  u, s, vt = np.linalg.svd(F)
+  U = vt.T @ np.diag(s) @ vt
+  nu = -0.5 * (U[0, 0] + U[1, 1] - 2.0) / (U[2, 2] - 1.0)
   assert nu == pytest.approx(0.2, rel=0.25), f"effective Poisson ratio {nu:.3f}"
   # release: the block springs back to its rest bounding box, measured in its own frame (on these
   # frictionless plates nothing stops the slow spin about z the pressed lattice picks up, see NOTES)
