@@ -230,14 +230,17 @@ def test_wring_twisting_stays_finite_and_wrings_water_out():
 
 @pytest.mark.slow
 def test_squeezing_moves_water_into_the_bowl():
-  """The gripper closes fully (width action -1) on the pinned saturated sponge for 25 env steps:
-  the world stays finite and the bowl gains water that the sponge lost."""
+  """The gripper closes fully (width action -1) on the pinned saturated sponge for 40 env steps:
+  the world stays finite and the bowl gains water that the sponge lost. The fingers close within
+  about 15 steps and the water they press out falls 7 cm to the bowl (~0.12 s); a lattice trimmed
+  to 84% of the box (before 2026-12-18) held the same water over-full and dripped from the first
+  step, which filled the bowl within 25."""
   env = SpongeVectorEnv("Squeeze-v0", num_envs=1, device="cpu", randomize="off", autoreset=False)
   env.reset(seed=0)
   start = env.water_state()
   counted = [env.sim.sponges["sponge"].absorbed_mass()[0]]
   close = np.array([[0.0, 0.0, 0.0, -1.0]], np.float32)
-  for _ in range(25):
+  for _ in range(40):
     obs, r, te, tr, info = env.step(close)
     assert not te[0] and np.isfinite(obs).all()
   assert not env.sim.diverged()[0]

@@ -369,9 +369,18 @@ def test_wet_weight_on_the_holder_and_squeezing_lightens_it():
   f_wet = settle_force(0.6)
   absorbed = sp.absorbed_mass()[0]
   assert absorbed > 0.5 * sp.volume()[0] * 0.9 * RHO * 0.5, f"the sponge kept only {absorbed:.4f} kg"
-  # weighed against the wet sponge's own weight (63 g under a 614 g holder), not the total
-  load, expect = f_wet - mbody * G, (sp.mass()[0] + absorbed) * G
-  assert abs(load - expect) < 0.05 * expect, f"holder carries {load:.3f} N of the wet sponge's {expect:.3f} N"
+  # weighed against the wet sponge's own weight (~110 g under a 614 g holder), not the total. The
+  # full sponge drips (the retention curve holds nothing at saturation 1) and drops hang under
+  # its bottom face on suction: the holder carries them too, so they count with the water inside
+  # (particles within a water spacing of the sponge's box, moving with it)
+  x = _all_particles(sim)[0]
+  v = np.concatenate([f.velocities() for f in sim.fluids.values()], axis=1)[0]
+  nodes = sp.positions()[0]
+  gap = np.maximum(np.maximum(nodes.min(0) - x, x - nodes.max(0)), 0.0)
+  hanging = (np.linalg.norm(gap, axis=1) > 0.0) & (np.linalg.norm(gap, axis=1) < 0.01) & (np.linalg.norm(v, axis=1) < 0.1)
+  carried = absorbed + hanging.sum() * sim.fluids["water"].particle_mass
+  load, expect = f_wet - mbody * G, (sp.mass()[0] + carried) * G
+  assert abs(load - expect) < 0.05 * expect, f"holder carries {load:.3f} N of the wet sponge's {expect:.3f} N ({hanging.sum()} drops hang)"
   # squeeze from the sides, over the whole height below the holder, to a third of the width: the
   # pores left hold less than the sponge carried, so water must leave and the holder's load falls
   mocap0 = sim.data.mocap_pos.numpy().copy()
@@ -434,6 +443,11 @@ def test_dam_break_carries_the_sponge_downstream():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+  "a 180 degree wring of models/wring.xml takes 2.5% of the sponge's volume (a full turn 10%) while its "
+  "1 cm pore particles fill 72% of the pores, so no water has to leave: a second world held still loses "
+  "the same water by dripping (260 g held, 264 g twisted at 1.2 s; in zero gravity both keep all 325 g). "
+  "The 27% this test measured on the trimmed lattice was that drip; NOTES.md"))
 def test_wringing_releases_water():
   sim = mjsponge.load(os.path.join(ROOT, "models", "wring.xml"), device="cpu")
   n0 = _count(sim)

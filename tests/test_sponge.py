@@ -1,6 +1,7 @@
 """The dry sponge: lattice colouring, SBD/XPBD solver, contacts, batching."""
 
 import os
+from typing import Optional
 
 import numpy as np
 import pytest
@@ -333,7 +334,7 @@ PRESS = """
       <plugin plugin="mjsponge.sponge">
         <config key="size" value="0.02 0.02 0.02"/><config key="spacing" value="0.01"/>
         <config key="young" value="3e4"/><config key="poisson" value="0.2"/>
-        <config key="friction" value="0"/><config key="damping" value="20"/><config key="iterations" value="30"/>
+        <config key="friction" value="0"/><config key="damping" value="20"/>
       </plugin>
     </body>
   </worldbody>
@@ -347,21 +348,36 @@ def _set_ctrl(sim, value):
   sim.data.ctrl.assign(c)
 
 
-@pytest.mark.slow
-def test_compression_recovers_young_and_poisson():
-  sim = mjsponge.load(PRESS, device="cpu")
+PUDDLE = (
+  '<body name="puddle" pos="0.2 0.2 0.006"><plugin plugin="mjsponge.fluid"><config key="size" value="0.02 0.02 0.005"/>'
+  '<config key="spacing" value="0.01"/><config key="domain" value="-0.3 -0.3 -0.01 0.3 0.3 0.2"/></plugin></body>'
+)
+
+
+def _press_scene(spacing: float = 0.01, iterations: Optional[int] = None, wet: bool = False) -> str:
+  """PRESS at another lattice spacing or iteration count; wet: with a puddle far from the sponge,
+  so that the sponge runs on the water's substep."""
+  xml = PRESS.replace('key="spacing" value="0.01"/>', f'key="spacing" value="{spacing}"/>', 1)
+  if iterations is not None:
+    xml = xml.replace('<config key="damping" value="20"/>', f'<config key="damping" value="20"/><config key="iterations" value="{iterations}"/>')
+  if wet:
+    xml = xml.replace('<plugin plugin="mjsponge.sponge"/></extension>', '<plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>')
+    xml = xml.replace("  </worldbody>", PUDDLE + "\n  </worldbody>")
+  return xml
+
+
+def _press(sim, strain: float = 0.04):
+  """Ramps the plate down to `strain` of the 4 cm cube and holds: (strain, E on the nominal
+  16 cm^2, Poisson's ratio from the stretch of the inner nodes' affine fit)."""
   view = sim.sponges["sponge"]
-  h0, strain = 0.04, 0.04
+  h0 = 0.04
   rest = view.rest_positions()[0]
-  for k in range(6):  # ramp the plate down to 4 % strain, then hold
+  for k in range(6):
     _set_ctrl(sim, -min(1.0, (k + 1) / 3) * strain * h0)
     sim.step(30)
   eps = 1.0 - (h0 + sim.data.qpos.numpy()[0, 0]) / h0
   force = np.mean([sim.body_wrench()[0, 1, 2] for _ in range(10) if sim.step(5) is None])
-  area = view.block.lattice.tet_volume() / h0  # the lattice's own mean cross-section
-  young = force / area / eps
-  assert young == pytest.approx(3e4, rel=0.15), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
-  # lateral strain from an affine fit to the interior nodes (the jagged faces bulge on their own)
+  young = force / (2 * 0.02) ** 2 / eps
   cur = view.positions()[0]
   inner = np.all(np.abs(rest - rest.mean(0)) < 0.011, 1)
   X = np.c_[rest[inner] - rest[inner].mean(0), np.ones(inner.sum())]
@@ -370,7 +386,18 @@ def test_compression_recovers_young_and_poisson():
   u, s, vt = np.linalg.svd(F)
   U = vt.T @ np.diag(s) @ vt
   nu = -0.5 * (U[0, 0] + U[1, 1] - 2.0) / (U[2, 2] - 1.0)
-  assert nu == pytest.approx(0.2, rel=0.25), f"effective Poisson ratio {nu:.3f}"
+  return eps, young, nu
+
+
+@pytest.mark.slow
+def test_compression_recovers_young_and_poisson():
+  """The default solver settings, 1 cm lattice, a dry scene: E from the nominal cross-section."""
+  sim = mjsponge.load(PRESS, device="cpu")
+  view = sim.sponges["sponge"]
+  rest = view.rest_positions()[0]
+  eps, young, nu = _press(sim)
+  assert young == pytest.approx(3e4, rel=0.10), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
+  assert nu == pytest.approx(0.2, rel=0.20), f"effective Poisson ratio {nu:.3f}"
   # release: the block springs back to its rest bounding box, measured in its own frame (on these
   # frictionless plates nothing stops the slow spin about z the pressed lattice picks up, see NOTES)
   _set_ctrl(sim, 0.02)
@@ -379,6 +406,30 @@ def test_compression_recovers_young_and_poisson():
   a, b = cur - cur.mean(0), rest - rest.mean(0)
   u, _, vt = np.linalg.svd(b.T @ a)
   np.testing.assert_allclose(np.ptp(a @ (u @ vt).T, 0), np.ptp(b, 0), rtol=0.02)
+
+
+@pytest.mark.slow
+def test_stiffness_does_not_depend_on_iterations():
+  """4, 8 and 30 iterations: a few sweeps leave XPBD short of its converged stiffness unless the
+  substep is short enough (`SpongeModel.dt_max`: fewer iterations run more substeps); it read
+  25.7 / 29.4 / 31.0 kPa at one substep per stress-wave crossing."""
+  young = {it: _press(mjsponge.load(_press_scene(iterations=it), device="cpu"))[1] for it in (4, 8, 30)}
+  for it, e in young.items():
+    assert e == pytest.approx(3e4, rel=0.10), young
+  assert max(young.values()) < 1.10 * min(young.values()), young
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spacing, wet", [(0.005, False), (0.01, True), (0.005, True)], ids=["5mm-dry", "1cm-wet", "5mm-wet"])
+def test_stiffness_at_any_spacing_and_in_a_wet_scene(spacing, wet):
+  """The default settings at 5 mm, and with water in the scene (the sponge on the water's
+  substep: it was 18.4 kPa at 8 iterations and 11.2 at 4 before the sponge's bound joined the
+  water's)."""
+  sim = mjsponge.load(_press_scene(spacing, wet=wet), device="cpu")
+  assert (sim.water_model is not None) == wet
+  eps, young, nu = _press(sim)
+  assert young == pytest.approx(3e4, rel=0.10), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
+  assert nu == pytest.approx(0.2, rel=0.20), f"effective Poisson ratio {nu:.3f}"
 
 
 def _hang_far_away(dx: float, dy: float) -> str:

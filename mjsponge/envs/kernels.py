@@ -97,30 +97,53 @@ def _hold_ctrl(
 
 
 @wp.kernel
+def _node_volumes_now(
+  nnode: int,
+  tets: wp.array(dtype=wp.vec4i),  # (ntet,) one sponge's tets, node indices within a world
+  x_in: wp.array(dtype=wp.vec3),  # (nworld * nnode,) the sponge state's positions
+  volume_out: wp.array2d(dtype=float),  # (nworld, nnode of the sponge), zeroed before; index - start
+  start: int,
+):
+  """Each node's share of its tets' current volumes, m^3 (a quarter of each)."""
+  w, t = wp.tid()
+  n = tets[t]
+  base = w * nnode
+  x0 = x_in[base + n[0]]
+  v = wp.abs(wp.dot(x_in[base + n[1]] - x0, wp.cross(x_in[base + n[2]] - x0, x_in[base + n[3]] - x0))) / 24.0
+  for k in range(4):
+    wp.atomic_add(volume_out, w, n[k] - start, v)
+
+
+@wp.kernel
 def _sponge_water(
   # Model:
   nnode: int,
   start: int,
   stop: int,
-  node_volume: wp.array(dtype=float),
+  node_volume: wp.array(dtype=float),  # (nnode of the sponge,) the pore volume each node's particles fill at rest
+  rest_volume: wp.array(dtype=float),  # (nnode of the sponge,) the node's share of its tets' rest volumes
   full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (<= 1 at faces)
   porosity: wp.array(dtype=float),
   rho_water: wp.array(dtype=float),
   # In:
   saturation_in: wp.array(dtype=float),
+  volume_now_in: wp.array2d(dtype=float),  # (nworld, nnode of the sponge) `_node_volumes_now`
   # Out:
   absorbed_out: wp.array(dtype=float),
   mean_sat_out: wp.array(dtype=float),
 ):
-  """Absorbed water of one sponge from its node saturations: sum_i (s_i / s_full,i) phi rho0 V_i
-  (kg), the pore water that the saturation field says each node's rest volume V_i holds, each
-  reading over what it reads when full (the kernel is cut at the faces); and the mean s."""
+  """Absorbed water of one sponge from its node saturations: sum_i (s_i / s_full,i) phi rho0 V_i J_i
+  (kg), the pore water that the saturation field says each node's volume holds, each reading over
+  what it reads when full (the kernel is cut at the faces); and the mean s. The saturation is
+  a density of water, so it is taken over the node's current volume (J_i its tets' current over
+  rest volume): with rest volumes a stretched sponge read 17% low and a squeezed one 24% high."""
   w = wp.tid()
   m = float(0.0)
   s = float(0.0)
   for i in range(start, stop):
     si = saturation_in[w * nnode + i]
-    m += wp.min(si / full_saturation[i - start], 1.0) * node_volume[i - start]
+    j = i - start
+    m += wp.min(si / full_saturation[j], 1.0) * node_volume[j] * volume_now_in[w, j] / rest_volume[j]
     s += si
   absorbed_out[w] = m * porosity[w] * rho_water[w]
   mean_sat_out[w] = s / float(stop - start)

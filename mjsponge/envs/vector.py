@@ -150,6 +150,9 @@ class SpongeVectorEnv(VectorEnv):
       full, filled = _full_saturation(sim, block)
       vol *= filled / (block.config["porosity"] * vol.sum())  # the pore volume the particles fill
     self._node_volume = arr(vol.astype(np.float32), float)
+    self._rest_volume = arr(block.lattice.node_volumes().astype(np.float32), float)
+    self._sponge_tets = wp.array((block.lattice.tets + block.start).astype(np.int32), dtype=wp.vec4i, device=dev)
+    self._volume_now = wp.zeros((nw, block.stop - block.start), dtype=float, device=dev)
     self._full_sat = arr(np.maximum(full, 0.1).astype(np.float32), float)
     self._porosity = wp.zeros(nw, dtype=float, device=dev)
     self._rho = wp.zeros(nw, dtype=float, device=dev)
@@ -240,9 +243,12 @@ class SpongeVectorEnv(VectorEnv):
     p = self._pose.update()
     if sim.water_model is not None:
       start, stop = self._sponge_block
+      self._volume_now.zero_()
+      wp.launch(kernels._node_volumes_now, dim=(nw, self._sponge_tets.shape[0]),
+                inputs=[sim.sponge_model.nnode, self._sponge_tets, sim.sponge_state.x, self._volume_now, start], device=dev)
       wp.launch(kernels._sponge_water, dim=nw,
-                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._full_sat, self._porosity, self._rho,
-                        sim.sponge_state.saturation],
+                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._rest_volume, self._full_sat, self._porosity,
+                        self._rho, sim.sponge_state.saturation, self._volume_now],
                 outputs=[self._absorbed, self._mean_sat], device=dev)
       if self._bowl_site >= 0:
         wp.launch(kernels._water_in_box, dim=nw,
