@@ -219,41 +219,14 @@ class Simulation:
       )
     self.water_model = fm
     self.water_state = water_model.FluidState(fm, self.nworld, self.device)
-    dt_max = min(self._substep_bounds().values())
+    dt_max = min(self._water_bounds().values())
     self.nsubstep = max(1, math.ceil(self.timestep / dt_max - 1e-9))
     self.substep_dt = self.timestep / self.nsubstep
 
-  def _substep_bounds(self) -> dict:
-    """The substep's upper bounds by name, s: the water's (CFL, viscous, body force) and, where
-    sponges share its clock, their stress wave over the sweeps (`SpongeModel.dt_max`)."""
-    bounds = water_model.substep_bounds(self.water_model, float(np.linalg.norm(self.mj_model.opt.gravity)))
-    if self.sponge_model is not None:
-      bounds["sponge stress-wave"] = self._sponge_bound_wet()
-    return bounds
-
-  def _sponge_bound_wet(self) -> float:
-    """The sponges' substep bound with the pore water they start with: a node drags the water
-    around it as an added mass M dt / (tau + dt) (`pores.node_lump`), which slows the stress wave
-    the solve must carry. The added mass shrinks with dt, so the bound is iterated to its fixed
-    point from the timestep down. A sponge that dries during the run is solved a little softer."""
-    nu = float(np.min(self.water_model.values["viscosity"]))
-    rho_w = float(np.min(self.water_model.values["density"]))
-
-    def carried(dt):
-      def rho(block, v):
-        c = block.config
-        rate = dt * nu * c["porosity"] / c["permeability"]
-        return rho_w * c["porosity"] * c["saturation"] * rate / (1.0 + rate)
-      return rho
-
-    dt = self.timestep
-    for _ in range(20):
-      bound = self.sponge_model.dt_max(carried(dt))
-      nxt = self.timestep / max(1, math.ceil(self.timestep / bound - 1e-9))
-      if nxt >= dt:
-        break
-      dt = nxt
-    return bound
+  def _water_bounds(self) -> dict:
+    """The water's substep bounds by name, s. Sponges share its clock without bounding it
+    (docs/physics.md, "The sponge's substep")."""
+    return water_model.substep_bounds(self.water_model, float(np.linalg.norm(self.mj_model.opt.gravity)))
 
   def _prime_saturation(self):
     """The sponges' saturation for the state as it stands (after load or reset), so that it does
@@ -501,7 +474,7 @@ class Simulation:
 
   def _check_substep(self, body: str, key: str):
     if self.water_model is not None:
-      for name, bound in self._substep_bounds().items():
+      for name, bound in self._water_bounds().items():
         if bound < self.substep_dt * (1 - 1e-9):
           raise ConfigError(
             self.source, body, key,

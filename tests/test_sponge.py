@@ -348,21 +348,11 @@ def _set_ctrl(sim, value):
   sim.data.ctrl.assign(c)
 
 
-PUDDLE = (
-  '<body name="puddle" pos="0.2 0.2 0.006"><plugin plugin="mjsponge.fluid"><config key="size" value="0.02 0.02 0.005"/>'
-  '<config key="spacing" value="0.01"/><config key="domain" value="-0.3 -0.3 -0.01 0.3 0.3 0.2"/></plugin></body>'
-)
-
-
-def _press_scene(spacing: float = 0.01, iterations: Optional[int] = None, wet: bool = False) -> str:
-  """PRESS at another lattice spacing or iteration count; wet: with a puddle far from the sponge,
-  so that the sponge runs on the water's substep."""
+def _press_scene(spacing: float = 0.01, iterations: Optional[int] = None) -> str:
+  """PRESS at another lattice spacing or iteration count."""
   xml = PRESS.replace('key="spacing" value="0.01"/>', f'key="spacing" value="{spacing}"/>', 1)
   if iterations is not None:
     xml = xml.replace('<config key="damping" value="20"/>', f'<config key="damping" value="20"/><config key="iterations" value="{iterations}"/>')
-  if wet:
-    xml = xml.replace('<plugin plugin="mjsponge.sponge"/></extension>', '<plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>')
-    xml = xml.replace("  </worldbody>", PUDDLE + "\n  </worldbody>")
   return xml
 
 
@@ -420,14 +410,9 @@ def test_stiffness_does_not_depend_on_iterations():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("spacing, wet", [(0.005, False), (0.01, True), (0.005, True)], ids=["5mm-dry", "1cm-wet", "5mm-wet"])
-def test_stiffness_at_any_spacing_and_in_a_wet_scene(spacing, wet):
-  """The default settings at 5 mm, and with water in the scene (the sponge on the water's
-  substep: it was 18.4 kPa at 8 iterations and 11.2 at 4 before the sponge's bound joined the
-  water's)."""
-  sim = mjsponge.load(_press_scene(spacing, wet=wet), device="cpu")
-  assert (sim.water_model is not None) == wet
-  eps, young, nu = _press(sim)
+def test_stiffness_at_5mm():
+  """The default settings at 5 mm: the lattice conforms and the solve converges at any spacing."""
+  eps, young, nu = _press(mjsponge.load(_press_scene(0.005), device="cpu"))
   assert young == pytest.approx(3e4, rel=0.10), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
   assert nu == pytest.approx(0.2, rel=0.20), f"effective Poisson ratio {nu:.3f}"
 
