@@ -88,7 +88,7 @@ SPONGE_SPEC = (
   Key("saturation", "float", 0.0, "1", "initial pore saturation", 1, _closed_unit),
   Key("friction", "float", 1.0, "1", "sliding friction, combined with geom friction by max", 1, _nonnegative),
   Key("damping", "float", 0.0, "1/s", "deformation velocities relax to the rigid motion at this rate (momenta kept)", 1, _nonnegative),
-  Key("iterations", "int", 8, "", "XPBD iterations per substep", 1, _min_iter),
+  Key("iterations", "int", 8, "", "XPBD iterations per substep (below 8, a dry scene runs more substeps instead)", 1, _min_iter),
   Key("pin", "str", "", "", "space-separated body names the sponge is pinned to", 1),
   Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the larger of the fluid's and twice the lattice spacing)", 1, _nonnegative),
 )
