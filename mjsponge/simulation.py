@@ -224,6 +224,8 @@ class Simulation:
     self.substep_dt = self.timestep / self.nsubstep
 
   def _water_bounds(self) -> dict:
+    """The water's substep bounds by name, s. Sponges share its clock without bounding it
+    (docs/physics.md, "The sponge's substep")."""
     return water_model.substep_bounds(self.water_model, float(np.linalg.norm(self.mj_model.opt.gravity)))
 
   def _prime_saturation(self):
@@ -476,13 +478,13 @@ class Simulation:
         if bound < self.substep_dt * (1 - 1e-9):
           raise ConfigError(
             self.source, body, key,
-            f"the {name} bound of the water's substep becomes {bound * 1e3:.4g} ms, below the {self.substep_dt * 1e3:.4g} ms "
+            f"the {name} bound of the substep becomes {bound * 1e3:.4g} ms, below the {self.substep_dt * 1e3:.4g} ms "
             f"chosen at load; set this value in the MJCF instead (or lower the timestep)",
           )
     elif self.sponge_model is not None and self.sponge_model.dt_max() < self.substep_dt * (1 - 1e-9):
       raise ConfigError(
         self.source, body, key,
-        f"a stress wave would cross more than one lattice spacing per substep ({self.sponge_model.dt_max() * 1e3:.4g} ms < "
+        f"a stress wave would cross a lattice spacing in fewer than {sponge_model.SWEEPS_PER_WAVE} sweeps ({self.sponge_model.dt_max() * 1e3:.4g} ms < "
         f"{self.substep_dt * 1e3:.4g} ms chosen at load); set this value in the MJCF instead (or lower the timestep)",
       )
 

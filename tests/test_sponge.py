@@ -1,12 +1,13 @@
 """The dry sponge: lattice colouring, SBD/XPBD solver, contacts, batching."""
 
 import os
+from typing import Optional
 
 import numpy as np
 import pytest
 
 import mjsponge
-from mjsponge.sponge import lattice, solver as sponge_solver
+from mjsponge.sponge import lattice, shapes, solver as sponge_solver
 from mjsponge.sponge import model as sponge
 
 ROOT = os.path.dirname(os.path.dirname(__file__))
@@ -26,44 +27,95 @@ def _check_colouring(lat):
 
 def test_box_lattice_colouring_and_geometry():
   l = 0.01
-  lat = lattice.build(np.array([0.05, 0.04, 0.03]), l)
+  half = np.array([0.05, 0.04, 0.03])
+  lat = lattice.build(shapes.box(half), l)
   counts = _check_colouring(lat)
-  interior = np.all(np.abs(lat.rest) < np.array([0.05, 0.04, 0.03]) - 1.01 * l, 1)
+  interior = np.all(np.abs(lat.rest) < half - 1.01 * l, 1)
   assert interior.sum() > 50 and np.all(counts[interior] == 24)
   p = lat.rest[lat.tets]
+  inner = np.all(np.abs(p) < half - 1e-9, (1, 2))  # tets with no node on the surface
+  assert inner.sum() > lat.ntet / 3
   vol = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) / 6
-  np.testing.assert_allclose(np.abs(vol), l**3 / 12, rtol=1e-9)
-  np.testing.assert_allclose(np.linalg.norm(p[:, 1] - p[:, 0], axis=1), l)  # A-A edge
-  np.testing.assert_allclose(np.linalg.norm(p[:, 3] - p[:, 2], axis=1), l)  # B-B edge
+  np.testing.assert_allclose(np.abs(vol), lat.volumes, rtol=1e-9)
+  np.testing.assert_allclose(lat.volumes[inner], l**3 / 12, rtol=1e-9)
+  q = p[inner]
+  np.testing.assert_allclose(np.linalg.norm(q[:, 1] - q[:, 0], axis=1), l)  # A-A edge
+  np.testing.assert_allclose(np.linalg.norm(q[:, 3] - q[:, 2], axis=1), l)  # B-B edge
   for a, b in ((0, 2), (0, 3), (1, 2), (1, 3)):
-    np.testing.assert_allclose(np.linalg.norm(p[:, b] - p[:, a], axis=1), np.sqrt(3) / 2 * l)
-  # the class rest matrices invert every tet's rest edges
-  qinv = sponge.class_qinv(l)[lat.tet_class]
-  q = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
-  np.testing.assert_allclose(q @ qinv, np.broadcast_to(np.eye(3), q.shape), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(q[:, b] - q[:, a], axis=1), np.sqrt(3) / 2 * l)
+  # the rest matrices invert every tet's rest edges
+  e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
+  np.testing.assert_allclose(e @ lat.qinv, np.broadcast_to(np.eye(3), e.shape), atol=1e-9)
 
 
-@pytest.mark.parametrize("shape", ["sphere", "cylinder"])
-def test_shaped_lattice_colouring(shape):
-  r = 0.04
-  if shape == "sphere":
-    inside = lambda c: np.linalg.norm(c, axis=1) <= r
-  else:
-    inside = lambda c: np.hypot(c[:, 0], c[:, 1]) <= r
-  lat = lattice.build(np.array([r, r, r]), 0.01, inside)
+def _icosphere(r, levels):
+  """An outward-wound triangle sphere of radius r (the icosahedron split `levels` times)."""
+  t = (1 + 5**0.5) / 2
+  v = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
+  v = [np.array(p, float) / np.linalg.norm(p) for p in v]
+  f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+       [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+  for _ in range(levels):
+    mids, nf = {}, []
+
+    def mid(a, b):
+      if (min(a, b), max(a, b)) not in mids:
+        m = v[a] + v[b]
+        v.append(m / np.linalg.norm(m))
+        mids[(min(a, b), max(a, b))] = len(v) - 1
+      return mids[(min(a, b), max(a, b))]
+
+    for a, b, c in f:
+      ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+      nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+    f = nf
+  return np.array(v) * r, np.array(f)
+
+
+CONFORMING = {
+  # shape, spacing, volume tolerance: boxes exactly; curved faces lose the sagitta of the
+  # triangles between their surface nodes, about (l / R)^2 / 4 of the volume
+  "box-10x8x6cm-1cm": (lambda: shapes.box([0.05, 0.04, 0.03]), 0.01, 1e-9),
+  "box-4.3x3.1x2.7cm-1cm": (lambda: shapes.box([0.0215, 0.0155, 0.0135]), 0.01, 1e-9),
+  "box-4cm-5mm": (lambda: shapes.box([0.02, 0.02, 0.02]), 0.005, 1e-9),
+  "sphere-r4cm-1cm": (lambda: shapes.sphere(0.04), 0.01, 0.02),
+  "sphere-r3cm-5mm": (lambda: shapes.sphere(0.03), 0.005, 0.02),
+  "mesh-icosphere-r4cm-1cm": (lambda: shapes.mesh(*_icosphere(0.04, 4), "cpu"), 0.01, 0.02),
+  "mesh-box-5x3.3x2.1cm-5mm": (lambda: shapes.mesh(*_box_mesh([0.025, 0.0165, 0.0105]), "cpu"), 0.005, 1e-6),
+}
+
+
+def _box_mesh(half):
+  corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * half
+  quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+  return corners, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+
+
+@pytest.mark.parametrize("case", list(CONFORMING))
+def test_lattice_conforms_to_its_shape(case):
+  make, l, tol = CONFORMING[case]
+  shape = make()
+  lat = lattice.build(shape, l)
   _check_colouring(lat)
-  assert np.all(inside(lat.rest[lat.tets].mean(1)))
-
-
-def test_surface_is_closed_and_outward():
-  lat = lattice.build(np.array([0.03, 0.02, 0.02]), 0.01)
+  # the tets fill the shape's volume, and the mass is density times that volume
+  assert lat.tet_volume() == pytest.approx(shape.volume, rel=tol)
+  assert lat.node_volumes().sum() == pytest.approx(shape.volume, rel=tol)
+  # the boundary nodes lie on the surface (within 1% of the spacing), and the boundary is closed
+  d = np.abs(shape.distance(lat.rest[lat.surface_nodes]))
+  assert d.max() < 0.01 * l, f"a surface node {d.max() / l:.3f} spacings off the surface"
+  assert np.all(shape.distance(lat.rest) < 0.01 * l)
   tri = lat.surface
-  edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
-  _, counts = np.unique(edges, axis=0, return_counts=True)
-  assert np.all(counts == 2), "every surface edge is shared by two triangles"
   a, b, c = lat.rest[tri[:, 0]], lat.rest[tri[:, 1]], lat.rest[tri[:, 2]]
-  enclosed = np.einsum("ij,ij->", a, np.cross(b, c)) / 6
-  assert enclosed == pytest.approx(lat.tet_volume(), rel=1e-9)
+  assert np.einsum("ij,ij->", a, np.cross(b, c)) / 6 == pytest.approx(lat.tet_volume(), rel=1e-9)
+  assert lat.volumes.min() > 0.1 * l**3 / 12  # no tet squashed flat at the surface
+
+
+def test_sponge_mass_is_density_times_the_shape_volume():
+  sim = mjsponge.load(SHAPED, device="cpu")
+  for name, volume in (("ball", 4 / 3 * np.pi * 0.03**3), ("brick", 0.06 * 0.04 * 0.04)):
+    view = sim.sponges[name]
+    mass = sim.sponge_model.block_mass[0, list(sim.sponges).index(name)]
+    assert mass == pytest.approx(view.block.config["density"] * volume, rel=0.035 if name == "ball" else 1e-6)
 
 
 FREE = """
@@ -95,15 +147,15 @@ def elastic_energy(sim, x):
   mu, la = sponge.lame(cfg["young"], cfg["poisson"])
   p = x[lat.tets]
   P = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]], -1)
-  F = P @ sponge.class_qinv(lat.spacing)[lat.tet_class]
+  F = P @ lat.qinv
   S = np.transpose(F, (0, 2, 1)) @ F
-  v0 = lat.spacing**3 / 12
+  v0 = lat.volumes
   e = 0.0
   for i in range(3):
-    e += 0.5 * 2 * mu * v0 * ((np.sqrt(S[:, i, i]) - 1) ** 2).sum()
+    e += 0.5 * 2 * mu * (v0 * (np.sqrt(S[:, i, i]) - 1) ** 2).sum()
   for i, j in ((0, 1), (0, 2), (1, 2)):
-    e += 0.5 * mu * v0 * ((S[:, i, j] / np.sqrt(S[:, i, i] * S[:, j, j])) ** 2).sum()
-  e += 0.5 * la * v0 * ((np.linalg.det(F) - 1) ** 2).sum()
+    e += 0.5 * mu * (v0 * (S[:, i, j] / np.sqrt(S[:, i, i] * S[:, j, j])) ** 2).sum()
+  e += 0.5 * la * (v0 * (np.linalg.det(F) - 1) ** 2).sum()
   return e
 
 
@@ -282,7 +334,7 @@ PRESS = """
       <plugin plugin="mjsponge.sponge">
         <config key="size" value="0.02 0.02 0.02"/><config key="spacing" value="0.01"/>
         <config key="young" value="3e4"/><config key="poisson" value="0.2"/>
-        <config key="friction" value="0"/><config key="damping" value="20"/><config key="iterations" value="30"/>
+        <config key="friction" value="0"/><config key="damping" value="20"/>
       </plugin>
     </body>
   </worldbody>
@@ -296,21 +348,26 @@ def _set_ctrl(sim, value):
   sim.data.ctrl.assign(c)
 
 
-@pytest.mark.slow
-def test_compression_recovers_young_and_poisson():
-  sim = mjsponge.load(PRESS, device="cpu")
+def _press_scene(spacing: float = 0.01, iterations: Optional[int] = None) -> str:
+  """PRESS at another lattice spacing or iteration count."""
+  xml = PRESS.replace('key="spacing" value="0.01"/>', f'key="spacing" value="{spacing}"/>', 1)
+  if iterations is not None:
+    xml = xml.replace('<config key="damping" value="20"/>', f'<config key="damping" value="20"/><config key="iterations" value="{iterations}"/>')
+  return xml
+
+
+def _press(sim, strain: float = 0.04):
+  """Ramps the plate down to `strain` of the 4 cm cube and holds: (strain, E on the nominal
+  16 cm^2, Poisson's ratio from the stretch of the inner nodes' affine fit)."""
   view = sim.sponges["sponge"]
-  h0, strain = 0.04, 0.04
+  h0 = 0.04
   rest = view.rest_positions()[0]
-  for k in range(6):  # ramp the plate down to 4 % strain, then hold
+  for k in range(6):
     _set_ctrl(sim, -min(1.0, (k + 1) / 3) * strain * h0)
     sim.step(30)
   eps = 1.0 - (h0 + sim.data.qpos.numpy()[0, 0]) / h0
   force = np.mean([sim.body_wrench()[0, 1, 2] for _ in range(10) if sim.step(5) is None])
-  area = view.block.lattice.tet_volume() / h0  # the lattice's own mean cross-section
-  young = force / area / eps
-  assert young == pytest.approx(3e4, rel=0.15), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
-  # lateral strain from an affine fit to the interior nodes (the jagged faces bulge on their own)
+  young = force / (2 * 0.02) ** 2 / eps
   cur = view.positions()[0]
   inner = np.all(np.abs(rest - rest.mean(0)) < 0.011, 1)
   X = np.c_[rest[inner] - rest[inner].mean(0), np.ones(inner.sum())]
@@ -319,7 +376,18 @@ def test_compression_recovers_young_and_poisson():
   u, s, vt = np.linalg.svd(F)
   U = vt.T @ np.diag(s) @ vt
   nu = -0.5 * (U[0, 0] + U[1, 1] - 2.0) / (U[2, 2] - 1.0)
-  assert nu == pytest.approx(0.2, rel=0.25), f"effective Poisson ratio {nu:.3f}"
+  return eps, young, nu
+
+
+@pytest.mark.slow
+def test_compression_recovers_young_and_poisson():
+  """The default solver settings, 1 cm lattice, a dry scene: E from the nominal cross-section."""
+  sim = mjsponge.load(PRESS, device="cpu")
+  view = sim.sponges["sponge"]
+  rest = view.rest_positions()[0]
+  eps, young, nu = _press(sim)
+  assert young == pytest.approx(3e4, rel=0.10), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
+  assert nu == pytest.approx(0.2, rel=0.20), f"effective Poisson ratio {nu:.3f}"
   # release: the block springs back to its rest bounding box, measured in its own frame (on these
   # frictionless plates nothing stops the slow spin about z the pressed lattice picks up, see NOTES)
   _set_ctrl(sim, 0.02)
@@ -328,6 +396,25 @@ def test_compression_recovers_young_and_poisson():
   a, b = cur - cur.mean(0), rest - rest.mean(0)
   u, _, vt = np.linalg.svd(b.T @ a)
   np.testing.assert_allclose(np.ptp(a @ (u @ vt).T, 0), np.ptp(b, 0), rtol=0.02)
+
+
+@pytest.mark.slow
+def test_stiffness_does_not_depend_on_iterations():
+  """4, 8 and 30 iterations: a few sweeps leave XPBD short of its converged stiffness unless the
+  substep is short enough (`SpongeModel.dt_max`: fewer iterations run more substeps); it read
+  25.7 / 29.4 / 31.0 kPa at one substep per stress-wave crossing."""
+  young = {it: _press(mjsponge.load(_press_scene(iterations=it), device="cpu"))[1] for it in (4, 8, 30)}
+  for it, e in young.items():
+    assert e == pytest.approx(3e4, rel=0.10), young
+  assert max(young.values()) < 1.10 * min(young.values()), young
+
+
+@pytest.mark.slow
+def test_stiffness_at_5mm():
+  """The default settings at 5 mm: the lattice conforms and the solve converges at any spacing."""
+  eps, young, nu = _press(mjsponge.load(_press_scene(0.005), device="cpu"))
+  assert young == pytest.approx(3e4, rel=0.10), f"effective Young's modulus {young:.0f} Pa at strain {eps:.4f}"
+  assert nu == pytest.approx(0.2, rel=0.20), f"effective Poisson ratio {nu:.3f}"
 
 
 def _hang_far_away(dx: float, dy: float) -> str:
@@ -471,7 +558,7 @@ def test_sponge_shapes_from_a_geom_and_a_mesh():
   x = ball.rest_positions()[0] - np.array([0.0, 0.0, 0.2])
   centroids = x[ball.tets()].mean(1)
   assert np.all(np.linalg.norm(centroids, axis=1) <= 0.03 + 1e-9)
-  assert ball.volume()[0] == pytest.approx(4 / 3 * np.pi * 0.03**3, rel=0.35)
+  assert ball.volume()[0] == pytest.approx(4 / 3 * np.pi * 0.03**3, rel=0.035)  # (l / R)^2 / 4 short
   brick = sim.sponges["brick"]
   xb = brick.rest_positions()[0] - np.array([0.2, 0.0, 0.2])
   assert np.all(np.abs(xb[brick.tets()].mean(1)) <= np.array([0.03, 0.02, 0.02]) + 1e-9)

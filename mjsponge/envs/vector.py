@@ -33,15 +33,6 @@ BURST = 3.0  # a sponge whose extent grows past this many times its largest rest
 RANDOMIZE = ("reset", "init", "off")
 
 
-def _node_volumes(rest: np.ndarray, tets: np.ndarray) -> np.ndarray:
-  """(nnode,) rest volume of each node: a quarter of each tet it belongs to, m^3."""
-  a, b, c, d = (rest[tets[:, i]] for i in range(4))
-  v = np.abs(np.einsum("ij,ij->i", b - a, np.cross(c - a, d - a))) / 6.0
-  out = np.zeros(len(rest))
-  np.add.at(out, tets.ravel(), np.repeat(v / 4.0, 4))
-  return out
-
-
 def _full_saturation(sim: Simulation, block):
   """(nnode,) the saturation each node of `block` reads with its pores full, at rest: the SPH sum
   is cut where the kernel leaves the sponge, so a face node of a full sponge reads about half and
@@ -153,12 +144,15 @@ class SpongeVectorEnv(VectorEnv):
     self._goal = arr(np.asarray(t.goal or (0.0,), np.float32), float)
     block = view.block
     self._sponge_block = (block.start, block.stop)
-    vol = _node_volumes(rest, block.lattice.tets)
+    vol = block.lattice.node_volumes()
     full = np.ones(len(rest))
     if sim.water_model is not None:
       full, filled = _full_saturation(sim, block)
       vol *= filled / (block.config["porosity"] * vol.sum())  # the pore volume the particles fill
     self._node_volume = arr(vol.astype(np.float32), float)
+    self._rest_volume = arr(block.lattice.node_volumes().astype(np.float32), float)
+    self._sponge_tets = wp.array((block.lattice.tets + block.start).astype(np.int32), dtype=wp.vec4i, device=dev)
+    self._volume_now = wp.zeros((nw, block.stop - block.start), dtype=float, device=dev)
     self._full_sat = arr(np.maximum(full, 0.1).astype(np.float32), float)
     self._porosity = wp.zeros(nw, dtype=float, device=dev)
     self._rho = wp.zeros(nw, dtype=float, device=dev)
@@ -249,9 +243,12 @@ class SpongeVectorEnv(VectorEnv):
     p = self._pose.update()
     if sim.water_model is not None:
       start, stop = self._sponge_block
+      self._volume_now.zero_()
+      wp.launch(kernels._node_volumes_now, dim=(nw, self._sponge_tets.shape[0]),
+                inputs=[sim.sponge_model.nnode, self._sponge_tets, sim.sponge_state.x, self._volume_now, start], device=dev)
       wp.launch(kernels._sponge_water, dim=nw,
-                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._full_sat, self._porosity, self._rho,
-                        sim.sponge_state.saturation],
+                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._rest_volume, self._full_sat, self._porosity,
+                        self._rho, sim.sponge_state.saturation, self._volume_now],
                 outputs=[self._absorbed, self._mean_sat], device=dev)
       if self._bowl_site >= 0:
         wp.launch(kernels._water_in_box, dim=nw,
