@@ -43,12 +43,12 @@ def sponge_spacing(nodes: int) -> float:
   """The lattice spacing (m) that gives the benchmark sponge about `nodes` nodes (nodes ~ 1/l^3)."""
   import numpy as np
 
-  from mjsponge.sponge import lattice
+  from mjsponge.sponge import lattice, shapes
 
   half = np.array([0.05, 0.035, 0.02])
   l = 0.01
   for _ in range(3):
-    l *= (lattice.build(half, l).nnode / nodes) ** (1.0 / 3.0)
+    l *= (lattice.build(shapes.box(half), l).nnode / nodes) ** (1.0 / 3.0)
   return l
 
 

@@ -30,7 +30,7 @@ def paper_scene(particles: int = 8000, sponge_nodes: int = 1000, sponge_spacing:
   water with about `sponge_nodes` nodes (or the lattice spacing `sponge_spacing`, in m)."""
   import numpy as np
 
-  from mjsponge.sponge import lattice
+  from mjsponge.sponge import lattice, shapes
 
   dx = 0.005
   half = np.array([0.05, 0.035, 0.02])
@@ -42,7 +42,7 @@ def paper_scene(particles: int = 8000, sponge_nodes: int = 1000, sponge_spacing:
   ny = max(ny, int(math.ceil(2 * (half[1] + 0.005) / dx)))
   nz = max(int(round(particles / (nx * ny))), 2) if nx * ny * nz > 1.2 * particles else nz
   hx, hy, hz = 0.5 * nx * dx, 0.5 * ny * dx, 0.5 * nz * dx
-  spacing = sponge_spacing or min((0.004 + 0.0005 * k for k in range(40)), key=lambda l: abs(lattice.build(half, l).nnode - sponge_nodes))
+  spacing = sponge_spacing or min((0.004 + 0.0005 * k for k in range(40)), key=lambda l: abs(lattice.build(shapes.box(half), l).nnode - sponge_nodes))
   wall = 'rgba="0.75 0.85 1 0.25"'
   return f"""
 <mujoco model="sponge_in_water_bench">
