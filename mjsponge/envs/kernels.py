@@ -120,8 +120,7 @@ def _sponge_water(
   nnode: int,
   start: int,
   stop: int,
-  node_volume: wp.array(dtype=float),  # (nnode of the sponge,) the pore volume each node's particles fill at rest
-  rest_volume: wp.array(dtype=float),  # (nnode of the sponge,) the node's share of its tets' rest volumes
+  fill: float,  # the pore volume the water's particles fill at rest over porosity x the lattice's volume
   full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (<= 1 at faces)
   porosity: wp.array(dtype=float),
   rho_water: wp.array(dtype=float),
@@ -132,21 +131,19 @@ def _sponge_water(
   absorbed_out: wp.array(dtype=float),
   mean_sat_out: wp.array(dtype=float),
 ):
-  """Absorbed water of one sponge from its node saturations: sum_i (s_i / s_full,i) phi rho0 V_i J_i
-  (kg), the pore water that the saturation field says each node's volume holds, each reading over
-  what it reads when full (the kernel is cut at the faces); and the mean s. The saturation is
-  a density of water, so it is taken over the node's current volume (J_i its tets' current over
-  rest volume): with rest volumes a stretched sponge read 17% low and a squeezed one 24% high
-  (Wring-v0, Squeeze-v0)."""
+  """Absorbed water of one sponge from its node saturations: fill phi rho0 sum_i (s_i / s_full,i) V_i
+  (kg), the pore water that the saturation field says each node's volume V_i holds, each reading
+  over what it reads when full (the kernel is cut at the faces); and the mean s. The saturation is
+  a density of water, so V_i is the node's current volume: with rest volumes a stretched sponge
+  read 17% low and a squeezed one 24% high (Wring-v0, Squeeze-v0)."""
   w = wp.tid()
   m = float(0.0)
   s = float(0.0)
   for i in range(start, stop):
     si = saturation_in[w * nnode + i]
-    j = i - start
-    m += wp.min(si / full_saturation[j], 1.0) * node_volume[j] * volume_now_in[w, j] / rest_volume[j]
+    m += wp.min(si / full_saturation[i - start], 1.0) * volume_now_in[w, i - start]
     s += si
-  absorbed_out[w] = m * porosity[w] * rho_water[w]
+  absorbed_out[w] = fill * m * porosity[w] * rho_water[w]
   mean_sat_out[w] = s / float(stop - start)
 
 

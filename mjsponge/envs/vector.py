@@ -144,13 +144,11 @@ class SpongeVectorEnv(VectorEnv):
     self._goal = arr(np.asarray(t.goal or (0.0,), np.float32), float)
     block = view.block
     self._sponge_block = (block.start, block.stop)
-    vol = block.lattice.node_volumes()
     full = np.ones(len(rest))
+    self._fill = 1.0
     if sim.water_model is not None:
       full, filled = _full_saturation(sim, block)
-      vol *= filled / (block.config["porosity"] * vol.sum())  # the pore volume the particles fill
-    self._node_volume = arr(vol.astype(np.float32), float)
-    self._rest_volume = arr(block.lattice.node_volumes().astype(np.float32), float)
+      self._fill = float(filled / (block.config["porosity"] * block.lattice.tet_volume()))  # the pore volume the particles fill
     self._sponge_tets = wp.array((block.lattice.tets + block.start).astype(np.int32), dtype=wp.vec4i, device=dev)
     self._volume_now = wp.zeros((nw, block.stop - block.start), dtype=float, device=dev)
     self._full_sat = arr(np.maximum(full, 0.1).astype(np.float32), float)
@@ -247,8 +245,8 @@ class SpongeVectorEnv(VectorEnv):
       wp.launch(kernels._node_volumes_now, dim=(nw, self._sponge_tets.shape[0]),
                 inputs=[sim.sponge_model.nnode, self._sponge_tets, sim.sponge_state.x, self._volume_now, start], device=dev)
       wp.launch(kernels._sponge_water, dim=nw,
-                inputs=[sim.sponge_model.nnode, start, stop, self._node_volume, self._rest_volume, self._full_sat, self._porosity,
-                        self._rho, sim.sponge_state.saturation, self._volume_now],
+                inputs=[sim.sponge_model.nnode, start, stop, self._fill, self._full_sat, self._porosity, self._rho,
+                        sim.sponge_state.saturation, self._volume_now],
                 outputs=[self._absorbed, self._mean_sat], device=dev)
       if self._bowl_site >= 0:
         wp.launch(kernels._water_in_box, dim=nw,
