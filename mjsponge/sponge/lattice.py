@@ -31,20 +31,6 @@ def classes():
   return out
 
 
-def class_rotation(d1: int, d2: int, d3: int, s: int) -> np.ndarray:
-  """R = [e_d1 | e_d2 | sgn(s) e_d3]: the class's rest shape is R Q0."""
-  r = np.zeros((3, 3))
-  r[d1, 0] = 1.0
-  r[d2, 1] = 1.0
-  r[d3, 2] = float(s)
-  return r
-
-
-# Base class (d1 = x, d2 = y, s = +1/2) rest edges in units of l: columns p1-p0, p2-p0, p3-p0.
-Q0 = np.array([[1.0, 0.5, 0.5], [0.0, 0.5, -0.5], [0.0, 0.5, 0.5]])
-Q0_INV = np.array([[1.0, 0.0, -1.0], [0.0, 1.0, 1.0], [0.0, -1.0, 1.0]])
-
-
 @dataclasses.dataclass
 class Lattice:
   """A sponge lattice in its rest configuration (body frame).
