@@ -156,39 +156,28 @@ def rotation_from_omega(w: wp.vec3, t: float):
 
 
 @wp.kernel
-def extrapolate_poses(
-  # Model:
-  colliders: Colliders,
-  # Data in:
-  geom_xpos_in: wp.array2d(dtype=wp.vec3),
-  geom_xmat_in: wp.array2d(dtype=wp.mat33),
-  xipos_in: wp.array2d(dtype=wp.vec3),
-  subtree_com_in: wp.array2d(dtype=wp.vec3),
-  cvel_in: wp.array2d(dtype=wp.spatial_vector),
+def poses_between(
   # In:
-  t: float,
+  poses_a: ColliderPoses,  # at the substep's start
+  poses_b: ColliderPoses,  # at its end
+  frac: float,  # of the substep
+  h: float,  # the substep, s
   # Out:
   poses_out: ColliderPoses,
 ):
-  """Geom poses t seconds after step1, moving rigidly with their body's velocity."""
+  """Geom poses at a fraction of a substep. Within a substep a body moves with one velocity
+  (`couplings.bodies.advance_motion`), so the pose in between is that motion's, not a blend."""
   worldid, cid = wp.tid()
-  g = colliders.geom[cid]
-  b = colliders.body[cid]
-  cv = cvel_in[worldid, b]
-  omega = wp.vec3(cv[0], cv[1], cv[2])
-  vlin = wp.vec3(cv[3], cv[4], cv[5])
-  ref = subtree_com_in[worldid, colliders.rootbody[cid]]
-  gpos = geom_xpos_in[worldid, g]
-  com = xipos_in[worldid, b]
-  vg = vlin + wp.cross(omega, gpos - ref)
-  vc = vlin + wp.cross(omega, com - ref)
-  rot = rotation_from_omega(omega, t)
-  # rotate about the body com: the geom centre swings around it
-  com_t = com + vc * t
-  poses_out.com[worldid, cid] = com_t
-  poses_out.pos[worldid, cid] = com_t + rot @ (gpos - com)
-  poses_out.rot[worldid, cid] = rot @ geom_xmat_in[worldid, g]
-  poses_out.vel[worldid, cid] = vg
+  com_a = poses_a.com[worldid, cid]
+  com_b = poses_b.com[worldid, cid]
+  omega = poses_b.omega[worldid, cid]
+  rot = rotation_from_omega(omega, frac * h)
+  com = com_a + (com_b - com_a) * frac
+  pos = com + rot @ (poses_a.pos[worldid, cid] - com_a)
+  poses_out.com[worldid, cid] = com
+  poses_out.pos[worldid, cid] = pos
+  poses_out.rot[worldid, cid] = rot @ poses_a.rot[worldid, cid]
+  poses_out.vel[worldid, cid] = poses_b.vel[worldid, cid] + wp.cross(omega, pos - poses_b.pos[worldid, cid])
   poses_out.omega[worldid, cid] = omega
 
 

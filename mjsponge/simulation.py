@@ -69,6 +69,8 @@ class Simulation:
     sponge_model, sponge_state: the sponges' (None without sponges); pores: the coupling of the
     two (None unless both are present).
     nsubstep: substeps per MuJoCo step; substep_dt, timestep in s.
+    sponge_cycles: the sponges' solves per substep (more than one where water sets the substep
+    and the sponges' stress wave needs a shorter one); sponge_dt = substep_dt / sponge_cycles, s.
   """
 
   check_every = 50  # MuJoCo steps between reads of the divergence flags
@@ -109,6 +111,7 @@ class Simulation:
     nc = max(self.colliders.nposed, 1)
     self.colliders.colliders.impulse = wp.zeros((nworld, nc), dtype=wp.spatial_vector, device=device)
     self.poses = [geometry.make_poses(nworld, nc, device) for _ in range(2)]
+    self.cycle_poses = geometry.make_poses(nworld, nc, device)  # within a substep, for the sponges' cycles
     self.impulse = wp.zeros((nworld, mjm.nbody), dtype=wp.spatial_vector, device=device)
     self.body_motion = bodies_mod.make_motion(mjm, nworld, device)  # the bodies within the step
     self.xfrc_user = wp.zeros((nworld, mjm.nbody), dtype=wp.spatial_vector, device=device)
@@ -119,6 +122,7 @@ class Simulation:
     self.water_model = self.water_state = None
     self.pores = self.absorbed = None
     self.nsubstep, self.substep_dt = 1, self.timestep
+    self.sponge_cycles, self.sponge_dt = 1, self.timestep
     if sponge_specs:
       self.sponge_model = sponge_model.build_model(sponge_specs, mjm, mjd, self.colliders, device, self.source)
       self._check_sponge_memory(sponge_specs[0].body)
@@ -129,14 +133,17 @@ class Simulation:
       self._build_water(mjm, mjd, water_specs)
     if self.sponge_model is not None:
       if self.water_model is not None:
-        # the sponge shares the water's clock; XPBD is stable at any substep
+        # the sponges solve on the water's clock, several times a substep where their stress wave
+        # needs it (docs/physics.md, "The sponge's substep")
+        self.sponge_cycles = max(1, math.ceil(self.substep_dt / self._sponge_bound_wet() - 1e-9))
+        self.sponge_dt = self.substep_dt / self.sponge_cycles
         self.pores = pores_mod.PoreCoupling(self.water_model, self.sponge_model, nworld, device)
         self.pores.set_material(self.water_model, self.sponge_model, self.substep_dt)
         self.absorbed = pores_mod.AbsorbedMass(self.water_model, self.water_state, self.sponge_model, self.sponge_state, device)
         self._prime_saturation()
       else:
         self.nsubstep = max(1, math.ceil(self.timestep / self.sponge_model.dt_max() - 1e-9))
-        self.substep_dt = self.timestep / self.nsubstep
+        self.substep_dt = self.sponge_dt = self.timestep / self.nsubstep
     self.fluids = {}
     if self.water_model is not None:
       self.fluids = {b.name: FluidView(self, b) for b in self.water_model.blocks}
@@ -227,6 +234,22 @@ class Simulation:
     """The water's substep bounds by name, s. Sponges share its clock without bounding it
     (docs/physics.md, "The sponge's substep")."""
     return water_model.substep_bounds(self.water_model, float(np.linalg.norm(self.mj_model.opt.gravity)))
+
+  def _sponge_bound_wet(self) -> float:
+    """The sponges' solve bound in a wet scene, s. Within a water substep each node drags the pore
+    water around it as an added mass M h / (tau + h) (`pores.node_lump`, h the water's substep),
+    which slows the stress wave; the water the sponges start with is counted, so a sponge that
+    dries as it runs is solved a little softer, one that soaks up water a little stiffer."""
+    nu = float(np.min(self.water_model.values["viscosity"]))
+    rho_w = float(np.min(self.water_model.values["density"]))
+    h = self.substep_dt
+
+    def carried(block, v):
+      phi = float(np.min(v["porosity"]))
+      rate = h * nu * phi / float(np.max(v["permeability"]))
+      return rho_w * phi * block.config["saturation"] * rate / (1.0 + rate)
+
+    return self.sponge_model.dt_max(carried)
 
   def _prime_saturation(self):
     """The sponges' saturation for the state as it stands (after load or reset), so that it does
@@ -481,12 +504,14 @@ class Simulation:
             f"the {name} bound of the substep becomes {bound * 1e3:.4g} ms, below the {self.substep_dt * 1e3:.4g} ms "
             f"chosen at load; set this value in the MJCF instead (or lower the timestep)",
           )
-    elif self.sponge_model is not None and self.sponge_model.dt_max() < self.substep_dt * (1 - 1e-9):
-      raise ConfigError(
-        self.source, body, key,
-        f"a stress wave would cross a lattice spacing in fewer than {sponge_model.SWEEPS_PER_WAVE} sweeps ({self.sponge_model.dt_max() * 1e3:.4g} ms < "
-        f"{self.substep_dt * 1e3:.4g} ms chosen at load); set this value in the MJCF instead (or lower the timestep)",
-      )
+    if self.sponge_model is not None:
+      bound = self._sponge_bound_wet() if self.water_model is not None else self.sponge_model.dt_max()
+      if bound < self.sponge_dt * (1 - 1e-9):
+        raise ConfigError(
+          self.source, body, key,
+          f"a stress wave would cross a lattice spacing in fewer than {sponge_model.SWEEPS_PER_WAVE} sweeps ({bound * 1e3:.4g} ms < "
+          f"the sponges' {self.sponge_dt * 1e3:.4g} ms solve chosen at load); set this value in the MJCF instead (or lower the timestep)",
+        )
 
   def _apply_materials(self, plugin: str):
     wm, sm = self.water_model, self.sponge_model

@@ -11,8 +11,10 @@
       water.forces                  pressure, viscosity, surface tension, walls, acc_ext -> v*
       pores.lump                    water lumped at nodes, implicit drag as added mass
       bodies.advance, poses         bodies moved by the impulses so far; collider poses at the substep's end
-      sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
-      pores.give_back               the water's side of the drag
+      per sponge cycle (one, or more where the sponges' stress wave needs a shorter step):
+        poses_between               the colliders where they are at the cycle's end
+        sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
+      pores.give_back               the water's side of the drag, from the nodes' motion over the substep
       water.integrate               positions, walls, health
     water.publish                   the water in original particle order, for the views
     bodies.apply                    the step's impulses as forces in xfrc_applied
@@ -28,6 +30,7 @@ from __future__ import annotations
 import mujoco_warp as mjw
 import warp as wp
 
+from . import geometry
 from .couplings import bodies
 from .sponge import solver as sponge
 from .water import solver as water
@@ -61,9 +64,18 @@ def substep(sim, s: int, poses_now, poses_next, dt: float):
   bodies.advance(bm, sim.data, s, sim.nsubstep, dt, imp)
   bodies.poses(cs, bm, sim.data, poses_next)
   if sm is not None:
-    sponge.predict_positions(sm, ss, cs, poses_next, dt, imp)
-    sponge.solve(sm, ss, cs, poses_next, dt, imp)
-    sponge.finish(sm, ss, dt, sim.health)
+    ncycle = sim.sponge_cycles
+    for c in range(ncycle):
+      poses = poses_next
+      if c + 1 < ncycle and cs.nposed:
+        poses = sim.cycle_poses
+        wp.launch(
+          geometry.poses_between, dim=(sim.nworld, cs.nposed), inputs=[poses_now, poses_next, (c + 1) / ncycle, dt],
+          outputs=[poses], device=sim.device,
+        )
+      sponge.predict_positions(sm, ss, cs, poses, dt / ncycle, imp)
+      sponge.solve(sm, ss, cs, poses, dt / ncycle, imp)
+      sponge.finish(sm, ss, dt / ncycle, sim.health)
   if wm is not None:
     if pores is not None:
       pores.give_back(wm, ws, sm, ss, cs, poses_next, dt, imp)

@@ -83,5 +83,5 @@ def test_the_fused_solve_launches_once_per_substep(wet):
   sm = wet.sponge_model
   nonempty = int(np.count_nonzero(np.diff(sm.color_start)))
   per_substep = sm.iterations * (nonempty + 1)  # colour passes and the contact pass
-  assert colours - fused == wet.nsubstep * (per_substep - 1), (colours, fused)
+  assert colours - fused == wet.nsubstep * wet.sponge_cycles * (per_substep - 1), (colours, fused)
   assert nonempty == lattice.NCOLOR

@@ -417,6 +417,32 @@ def test_stiffness_at_5mm():
   assert nu == pytest.approx(0.2, rel=0.20), f"effective Poisson ratio {nu:.3f}"
 
 
+PUDDLE = """<body name="puddle" pos="0.2 0.2 0.006"><plugin plugin="mjsponge.fluid">
+  <config key="size" value="0.02 0.02 0.005"/><config key="spacing" value="0.01"/>
+  <config key="domain" value="-0.3 -0.3 -0.01 0.3 0.3 0.2"/></plugin></body>"""
+
+
+def _wet(xml: str) -> str:
+  """The scene with a puddle far from the sponge: the water sets the substep."""
+  xml = xml.replace('<extension><plugin plugin="mjsponge.sponge"/>', '<extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/>')
+  return xml.replace("  </worldbody>", PUDDLE + "\n  </worldbody>")
+
+
+@pytest.mark.slow
+def test_stiffness_in_a_wet_scene():
+  """The water's substep (3 per 2 ms here) is too long for the sponge's stress wave: the sponge
+  solves several times per substep (`Simulation.sponge_cycles`). On the water's substep alone it
+  read 11.2 / 18.4 / 29.5 kPa at 4 / 8 / 30 iterations."""
+  young = {}
+  for it in (4, 8, 30):
+    sim = mjsponge.load(_wet(_press_scene(iterations=it)), device="cpu")
+    assert sim.water_model is not None and sim.sponge_cycles > 1
+    young[it] = _press(sim)[1]
+  for it, e in young.items():
+    assert e == pytest.approx(3e4, rel=0.10), young
+  assert max(young.values()) < 1.10 * min(young.values()), young
+
+
 def _hang_far_away(dx: float, dy: float) -> str:
   """sponge_hang.xml with everything moved by (dx, dy, 0) in a frame."""
   with open(os.path.join(ROOT, "models", "sponge_hang.xml")) as f:

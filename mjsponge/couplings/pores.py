@@ -322,17 +322,18 @@ def node_give_back(
   dt: float,
   # State in:
   poses: ColliderPoses,
-  x_prev: wp.array(dtype=wp.vec3),
   x: wp.array(dtype=wp.vec3),
   lump_v_in: wp.array(dtype=wp.vec3),
   drag_mass_in: wp.array(dtype=float),
   # State out:
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """The water's side of the implicit drag, from the node's velocity after the sponge's solve."""
+  """The water's side of the implicit drag, from the node's mean velocity over the substep (its
+  solves moved it from `nodes.x`)."""
   worldid, k = wp.tid()
   n = worldid * nodes.nnode + k
-  vs = (x[n] - x_prev[n]) / dt  # before the sponge's damping, which is internal to the sponge
+  # the sponge's damping, internal to the sponge, is in it only where the substep had several solves
+  vs = (x[n] - nodes.x[n]) / dt
   md = drag_mass_in[n]
   dvf = (vs - lump_v_in[n]) * pores.ratio[worldid % pores.ratio.shape[0], k]
   if md <= 0.0:
@@ -518,8 +519,7 @@ class PoreCoupling:
                 poses_next: ColliderPoses, dt: float, body_impulse):
     wp.launch(
       node_give_back, dim=(self.nworld, sm.nnode),
-      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, ss.x_prev, ss.x,
-              self.lump_v, self.drag_mass],
+      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, ss.x, self.lump_v, self.drag_mass],
       outputs=[body_impulse], device=self.device,
     )
     wp.launch(

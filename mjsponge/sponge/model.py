@@ -102,9 +102,12 @@ class SpongeModel:
   def damped(self) -> bool:
     return any(np.any(v["damping"] > 0.0) for v in self.values)
 
-  def dt_max(self) -> float:
-    """Substep bound of a dry scene, s: a stress wave crosses one spacing in at least
+  def dt_max(self, carried=None) -> float:
+    """Substep bound of the sponge's solve, s: a stress wave crosses one spacing in at least
     `SWEEPS_PER_WAVE` sweeps.
+
+    carried(block, values) -> kg/m^3: the water a block's nodes carry through the solve as added mass
+    (wet scenes, `couplings.pores.node_lump`), which slows the wave; without it the dry density.
 
     XPBD's Gauss-Seidel sweeps converge per substep only where the constraints are soft next to the
     nodes' inertia, (l / (c dt))^2 >~ 1; measured (docs/physics.md, "The sponge's substep"), the effective
@@ -112,7 +115,7 @@ class SpongeModel:
     at 13 substeps are as stiff as 8 at 7. Fewer iterations therefore run more substeps."""
     bound = math.inf
     for b, v in zip(self.blocks, self.values):
-      rho = float(np.min(v["density"]))
+      rho = float(np.min(v["density"])) + (carried(b, v) if carried is not None else 0.0)
       bound = min(bound, b.lattice.spacing / math.sqrt(float(np.max(v["young"])) / rho))
     return bound * min(1.0, self.iterations / SWEEPS_PER_WAVE)
 

@@ -465,11 +465,14 @@ FUSED_MAX_WORLDS = 256
 
 def use_fused(model: SpongeModel, device, nworld: int = 1) -> bool:
   """Whether `solve` runs as one launch per substep (`SpongeModel.fused_solve` overrides the
-  measured rule: on CUDA, a largest colour of at most FUSED_MAX_COLOR tets and at most
-  FUSED_MAX_WORLDS worlds)."""
+  measured rule: always on the CPU, where a launch runs its threads in turn, so one launch does
+  the colour launches' work in their order without their overhead; on CUDA, a largest colour of
+  at most FUSED_MAX_COLOR tets and at most FUSED_MAX_WORLDS worlds)."""
   if model.fused_solve is not None:
     return bool(model.fused_solve)
-  return device.is_cuda and int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
+  if not device.is_cuda:
+    return True
+  return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
 
 
 def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
