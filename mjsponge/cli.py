@@ -74,6 +74,8 @@ def summary(sim: Simulation, scene: str, nstep: int, wall: float, load_wall: Opt
   lines.append(
     f"substeps:   {sim.nsubstep} per MuJoCo step (substep {sim.substep_dt * 1e3:.4g} ms, step {sim.timestep * 1e3:.4g} ms)"
   )
+  if sim.sponge_cycles > 1:
+    lines.append(f"solves:     sponges {sim.sponge_cycles} per substep ({sim.sponge_dt * 1e3:.4g} ms each)")
   rate = f", {sim_time / wall:.2g}x real time" if wall > 0 else ""
   load_text = f", load {load_wall:.1f} s" if load_wall is not None else ""
   lines.append(f"wall time:  {wall:.2f} s for {nstep} steps{load_text}{rate}")

@@ -123,6 +123,7 @@ class Simulation:
     self.pores = self.absorbed = None
     self.nsubstep, self.substep_dt = 1, self.timestep
     self.sponge_cycles, self.sponge_dt = 1, self.timestep
+    self._carried = None  # kg/m^3 of pore water each sponge drags at load (`_sponge_bound_wet`)
     if sponge_specs:
       self.sponge_model = sponge_model.build_model(sponge_specs, mjm, mjd, self.colliders, device, self.source)
       self._check_sponge_memory(sponge_specs[0].body)
@@ -135,13 +136,19 @@ class Simulation:
       if self.water_model is not None:
         # the sponges solve on the water's clock, several times a substep where their stress wave
         # needs it (docs/physics.md, "The sponge's substep")
-        self.sponge_cycles = max(1, math.ceil(self.substep_dt / self._sponge_bound_wet() - 1e-9))
+        self.sponge_cycles = max(self._sponge_cycles().values())
         self.sponge_dt = self.substep_dt / self.sponge_cycles
         self.pores = pores_mod.PoreCoupling(self.water_model, self.sponge_model, nworld, device)
         self.pores.set_material(self.water_model, self.sponge_model, self.substep_dt)
         self.absorbed = pores_mod.AbsorbedMass(self.water_model, self.water_state, self.sponge_model, self.sponge_state, device)
         self._prime_saturation()
       else:
+        for b in self.sponge_model.blocks:
+          if b.config["solves"]:
+            raise ConfigError(
+              self.source, b.name, "solves",
+              "applies to scenes with water (sponges solve several times per fluid substep); without water the substep is the sponges' own",
+            )
         self.nsubstep = max(1, math.ceil(self.timestep / self.sponge_model.dt_max() - 1e-9))
         self.substep_dt = self.sponge_dt = self.timestep / self.nsubstep
     self.fluids = {}
@@ -235,21 +242,31 @@ class Simulation:
     (docs/physics.md, "The sponge's substep")."""
     return water_model.substep_bounds(self.water_model, float(np.linalg.norm(self.mj_model.opt.gravity)))
 
-  def _sponge_bound_wet(self) -> float:
+  def _sponge_cycles(self) -> dict:
+    """Each sponge's solves per water substep: its `solves` key, or (0) as many as its stress
+    wave needs (`_sponge_bound_wet`). The scene runs the most of them for every sponge."""
+    return {
+      b.name: b.config["solves"] or max(1, math.ceil(self.substep_dt / self._sponge_bound_wet(b.name) - 1e-9))
+      for b in self.sponge_model.blocks
+    }
+
+  def _sponge_bound_wet(self, only: str = None) -> float:
     """The sponges' solve bound in a wet scene, s. Within a water substep each node drags the pore
     water around it as an added mass M h / (tau + h) (`pores.node_lump`, h the water's substep),
-    which slows the stress wave; the water the sponges start with is counted, so a sponge that
-    dries as it runs is solved a little softer, one that soaks up water a little stiffer."""
-    nu = float(np.min(self.water_model.values["viscosity"]))
-    rho_w = float(np.min(self.water_model.values["density"]))
-    h = self.substep_dt
-
-    def carried(block, v):
-      phi = float(np.min(v["porosity"]))
-      rate = h * nu * phi / float(np.max(v["permeability"]))
-      return rho_w * phi * block.config["saturation"] * rate / (1.0 + rate)
-
-    return self.sponge_model.dt_max(carried)
+    which slows the stress wave. That water is counted as the sponges start (their `saturation`
+    and the load's porosity, permeability and viscosity; `_carried` keeps it), so a sponge that
+    dries as it runs is solved a little softer, one that soaks up water a little stiffer, and
+    per-world pore values (`set_param`) do not move the bound."""
+    if self._carried is None:
+      nu = float(np.min(self.water_model.values["viscosity"]))
+      rho_w = float(np.min(self.water_model.values["density"]))
+      h = self.substep_dt
+      self._carried = {}
+      for b, v in zip(self.sponge_model.blocks, self.sponge_model.values):
+        phi = float(np.min(v["porosity"]))
+        rate = h * nu * phi / float(np.max(v["permeability"]))
+        self._carried[b.name] = rho_w * phi * b.config["saturation"] * rate / (1.0 + rate)
+    return self.sponge_model.dt_max(lambda b, v: self._carried[b.name], only)
 
   def _prime_saturation(self):
     """The sponges' saturation for the state as it stands (after load or reset), so that it does
@@ -505,7 +522,11 @@ class Simulation:
             f"chosen at load; set this value in the MJCF instead (or lower the timestep)",
           )
     if self.sponge_model is not None:
-      bound = self._sponge_bound_wet() if self.water_model is not None else self.sponge_model.dt_max()
+      if self.water_model is None:
+        bound = self.sponge_model.dt_max()
+      else:  # sponges whose `solves` the scene fixes run softer by choice
+        auto = [b.name for b in self.sponge_model.blocks if not b.config["solves"]]
+        bound = min([self._sponge_bound_wet(n) for n in auto] or [math.inf])
       if bound < self.sponge_dt * (1 - 1e-9):
         raise ConfigError(
           self.source, body, key,

@@ -32,6 +32,7 @@ static const char* const sponge_attributes[] = {
   "friction",
   "damping",
   "iterations",
+  "solves",
   "pin",
   "suction_radius",
 };

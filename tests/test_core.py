@@ -110,10 +110,29 @@ def _drive(sim):
   sim.step(NSTEP)
 
 
+# The sponges' solves per substep are chosen at load for the stiffest, lightest sponge, so worlds
+# that differ in `young` or `density` are loaded at the bound's end (the largest young, the
+# default density here) and moved per world with set_param, as the tasks do
+STIFFEST = {"young": SPONGE_KEYS["young"]}
+LATER = ("density",)  # heavier than the default: set after load
+
+
+def _load_stiffest(sponge_extra=None, fluid_extra=None, nworld=1):
+  """The scene loaded at the bound's end, then set to `sponge_extra`'s values or the defaults."""
+  extra = dict(sponge_extra or {})
+  later = {k: extra.pop(k) for k in LATER if k in extra}
+  sim = mjsponge.load(_scene(sponge_extra={**extra, **STIFFEST}, fluid_extra=fluid_extra), nworld=nworld, device="cpu")
+  if "young" not in extra:
+    sim.set_param("sponge", "young", float(_default("sponge", "young")))
+  for k, v in later.items():
+    sim.set_param("sponge", k, v)
+  return sim
+
+
 @pytest.fixture(scope="module")
 def batched():
   keys = list(SPONGE_KEYS) + list(FLUID_KEYS)
-  sim = mjsponge.load(_scene(), nworld=len(keys) + 1, device="cpu")
+  sim = _load_stiffest(nworld=len(keys) + 1)
   for w, key in enumerate(keys, start=1):
     body, value = ("sponge", SPONGE_KEYS[key]) if key in SPONGE_KEYS else ("water", FLUID_KEYS[key])
     vals = np.array([float(_default(body, key))] * sim.nworld)
@@ -136,10 +155,10 @@ def test_a_world_with_its_own_value_matches_a_scene_that_sets_it(batched, key):
   sim, keys = batched
   w = keys.index(key) + 1
   if key in SPONGE_KEYS:
-    alone = mjsponge.load(_scene(sponge_extra={key: SPONGE_KEYS[key]}), device="cpu")
+    alone = _load_stiffest(sponge_extra={key: SPONGE_KEYS[key]})
   else:
-    alone = mjsponge.load(_scene(fluid_extra={key: FLUID_KEYS[key]}), device="cpu")
-  assert alone.nsubstep == sim.nsubstep
+    alone = _load_stiffest(fluid_extra={key: FLUID_KEYS[key]})
+  assert (alone.nsubstep, alone.sponge_cycles) == (sim.nsubstep, sim.sponge_cycles)
   _drive(alone)
   mine, ref, base = _state(sim, w), _state(alone, 0), _state(sim, 0)
   # the value matters (world 0 kept the default) ...
@@ -165,6 +184,9 @@ def test_set_param_refuses_keys_that_change_counts_and_bad_values(batched):
   with pytest.raises(mjsponge.ConfigError, match="viscosity bound"):
     sim.set_param("water", "viscosity", 10.0)
   assert sim.water_model.values["viscosity"][0] == pytest.approx(1e-6)  # refused: nothing changed
+  # a sponge stiffer than the one the sponges' solves per substep were chosen for
+  with pytest.raises(mjsponge.ConfigError, match="'young'.*stress wave"):
+    sim.set_param("sponge", "young", 2.0 * STIFFEST["young"])
 
 
 # -- the embedded step ------------------------------------------------------------------------

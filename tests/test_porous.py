@@ -38,8 +38,10 @@ def _pools_xml():
   for i, (suction, phi) in enumerate(VARIANTS):
     cx = i * 0.11
     geoms.append(pool_walls(cx, 0.0, POOL, 0.06, f"w{i}_"))
+    # the uptake does not depend on the sponges' stiffness: one solve per substep (`solves`), not
+    # the four their stress wave asks for, keeps this fixture within CI's time (294 s with four)
     bodies.append(sponge_body(f"s{i}", f"{cx} 0 0.0401", "0.02 0.02 0.04", suction=suction, porosity=phi,
-                              permeability=1e-8, iterations=4))
+                              permeability=1e-8, iterations=4, solves=1))
     bodies.append(
       f'<body name="water{i}" pos="{cx} 0 {DEPTH / 2}"><plugin plugin="mjsponge.fluid">'
       f'<config key="size" value="{POOL} {POOL} {DEPTH / 2}"/><config key="spacing" value="0.01"/>'
@@ -161,6 +163,7 @@ RISE_POOL = """
       <plugin plugin="mjsponge.sponge">
         <config key="size" value="0.02 0.02 0.08"/><config key="spacing" value="{lattice}"/>
         <config key="suction" value="785"/><config key="permeability" value="1e-8"/><config key="iterations" value="4"/>
+        <config key="solves" value="1"/>
       </plugin>
     </body>
     <body name="water" pos="0 0 0.015">
@@ -180,7 +183,9 @@ def test_capillary_rise_does_not_depend_on_resolution(water, lattice):
   # sponge_in_water.xml's column (p_c / (rho g) = 8 cm; 6.9 cm at 1 cm and 1 cm) in a 12 cm pool, at
   # the other resolutions. Water at 5 mm in a 1 cm lattice rose 3.0 cm while the suction kernel
   # was the water's (support = one spacing of the lattice); it is now at least two spacings.
-  # CPU: about 1, 2 and 4 minutes.
+  # The rise does not depend on the column's stiffness: it solves once per substep (`solves`); with
+  # the 4-7 solves its stress wave asks for, the 5 mm lattices took 14 and 17 minutes of CI.
+  # CPU: about 4, 4 and 7 minutes with both cores busy.
   xml = RISE_POOL.format(name=f"{water}_{lattice}", walls=pool_walls(0.0, 0.0, 0.06, 0.04, "w_"), water=water, lattice=lattice)
   sim = mjsponge.load(xml, device="cpu")
   pc = sim.sponges["sponge"].block.config["suction"]

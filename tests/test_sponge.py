@@ -443,6 +443,16 @@ def test_stiffness_in_a_wet_scene():
   assert max(young.values()) < 1.10 * min(young.values()), young
 
 
+def test_solves_key_fixes_the_solves_per_water_substep():
+  auto = mjsponge.load(_wet(_press_scene(iterations=4)), device="cpu")
+  assert auto.sponge_cycles == 5 and auto.sponge_dt == pytest.approx(auto.substep_dt / 5)
+  fixed = _press_scene(iterations=4).replace('<config key="iterations" value="4"/>', '<config key="iterations" value="4"/><config key="solves" value="2"/>')
+  assert mjsponge.load(_wet(fixed), device="cpu").sponge_cycles == 2
+  # without water the substep is the sponge's own: the key would do nothing
+  with pytest.raises(mjsponge.ConfigError, match="'sponge', key 'solves'"):
+    mjsponge.load(fixed, device="cpu")
+
+
 def _hang_far_away(dx: float, dy: float) -> str:
   """sponge_hang.xml with everything moved by (dx, dy, 0) in a frame."""
   with open(os.path.join(ROOT, "models", "sponge_hang.xml")) as f:

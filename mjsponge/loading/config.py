@@ -88,7 +88,8 @@ SPONGE_SPEC = (
   Key("saturation", "float", 0.0, "1", "initial pore saturation", 1, _closed_unit),
   Key("friction", "float", 1.0, "1", "sliding friction, combined with geom friction by max", 1, _nonnegative),
   Key("damping", "float", 0.0, "1/s", "deformation velocities relax to the rigid motion at this rate (momenta kept)", 1, _nonnegative),
-  Key("iterations", "int", 8, "", "XPBD iterations per substep (below 8, a dry scene runs more substeps instead)", 1, _min_iter),
+  Key("iterations", "int", 8, "", "XPBD iterations per solve (below 8, the sponge solves more often instead: more substeps dry, more solves per water substep wet)", 1, _min_iter),
+  Key("solves", "int", 0, "", "sponge solves per fluid substep in a scene with water (0: as many as its stress wave needs; fewer are cheaper and softer)", 1, _nonnegative),
   Key("pin", "str", "", "", "space-separated body names the sponge is pinned to", 1),
   Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the larger of the fluid's and twice the lattice spacing)", 1, _nonnegative),
 )

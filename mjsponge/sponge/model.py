@@ -74,7 +74,7 @@ class SpongeModel:
   rest: (nnode, 3) node positions at load (world frame), m, on the host; rest_d: the same on the device.
   values: [{key: (1,) or (nworld,) float64}] per block, the MJCF values of MATERIAL_KEYS.
   damping, sponge_mass: (1 or nworld, nsponge) 1/s and kg; sponge_first: (nsponge,) first node.
-  iterations: XPBD iterations per substep; margin: contact margin, m; gravity: m/s^2.
+  iterations: XPBD iterations per solve; margin: contact margin, m; gravity: m/s^2.
   """
 
   blocks: list
@@ -102,12 +102,13 @@ class SpongeModel:
   def damped(self) -> bool:
     return any(np.any(v["damping"] > 0.0) for v in self.values)
 
-  def dt_max(self, carried=None) -> float:
+  def dt_max(self, carried=None, only: str = None) -> float:
     """Substep bound of the sponge's solve, s: a stress wave crosses one spacing in at least
     `SWEEPS_PER_WAVE` sweeps.
 
     carried(block, values) -> kg/m^3: the water a block's nodes carry through the solve as added mass
     (wet scenes, `couplings.pores.node_lump`), which slows the wave; without it the dry density.
+    only: the bound of that block alone (its body's name); all blocks' by default.
 
     XPBD's Gauss-Seidel sweeps converge per substep only where the constraints are soft next to the
     nodes' inertia, (l / (c dt))^2 >~ 1; measured (docs/physics.md, "The sponge's substep"), the effective
@@ -115,6 +116,8 @@ class SpongeModel:
     at 13 substeps are as stiff as 8 at 7. Fewer iterations therefore run more substeps."""
     bound = math.inf
     for b, v in zip(self.blocks, self.values):
+      if only is not None and b.name != only:
+        continue
       rho = float(np.min(v["density"])) + (carried(b, v) if carried is not None else 0.0)
       bound = min(bound, b.lattice.spacing / math.sqrt(float(np.max(v["young"])) / rho))
     return bound * min(1.0, self.iterations / SWEEPS_PER_WAVE)

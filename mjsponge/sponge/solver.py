@@ -75,8 +75,14 @@ def _solve_tet(
   p2 = d[ids[2]]
   p3 = d[ids[3]]
   qinv = tets.qinv[t]
+  # the compliances alpha = 1 / (k V0 dt^2), once per tet rather than per projection
+  mw = worldid % tets.k_stretch.shape[0]
   v0 = tets.volume[t]
   dt2 = dt * dt
+  a_stretch = 1.0 / (tets.k_stretch[mw, t] * v0 * dt2)
+  a_shear = 1.0 / (tets.k_shear[mw, t] * v0 * dt2)
+  a_volume = 1.0 / (tets.k_volume[mw, t] * v0 * dt2)
+  lbase = t * NCON
   # per-node impulses from the constraints, handed to the body where a node is pinned
   imp0 = wp.vec3(0.0)
   imp1 = wp.vec3(0.0)
@@ -88,7 +94,7 @@ def _solve_tet(
     g2 = wp.vec3(0.0)
     g3 = wp.vec3(0.0)
     c = float(0.0)
-    kstiff = float(0.0)
+    alpha = float(0.0)
     if ci < 3:  # stretch along rest axis ci
       fi = _col(f, ci)
       li = wp.length(fi)
@@ -99,7 +105,7 @@ def _solve_tet(
       g1 = u * qinv[0, ci]
       g2 = u * qinv[1, ci]
       g3 = u * qinv[2, ci]
-      kstiff = tets.k_stretch[worldid % tets.k_stretch.shape[0], t]
+      alpha = a_stretch
     elif ci < 6:  # shear between rest axes i < j
       i = 0
       j = 1
@@ -121,7 +127,7 @@ def _solve_tet(
       g1 = di * qinv[0, i] + dj * qinv[0, j]
       g2 = di * qinv[1, i] + dj * qinv[1, j]
       g3 = di * qinv[2, i] + dj * qinv[2, j]
-      kstiff = tets.k_shear[worldid % tets.k_shear.shape[0], t]
+      alpha = a_shear
     else:  # volume
       f1 = _col(f, 0)
       f2 = _col(f, 1)
@@ -132,20 +138,19 @@ def _solve_tet(
       g1 = _col(gm, 0)
       g2 = _col(gm, 1)
       g3 = _col(gm, 2)
-      kstiff = tets.k_volume[worldid % tets.k_volume.shape[0], t]
+      alpha = a_volume
     g0 = -(g1 + g2 + g3)
-    alpha = 1.0 / (kstiff * v0 * dt2)
     # XPBD: the multiplier's increment for this constraint
     den = w[0] * wp.dot(g0, g0) + w[1] * wp.dot(g1, g1) + w[2] * wp.dot(g2, g2) + w[3] * wp.dot(g3, g3) + alpha
     if den < 1.0e-20:
       continue
-    li_ = lam[worldid, t * NCON + ci]
+    li_ = lam[worldid, lbase + ci]
     dl = (-c - alpha * li_) / den
     p0 = p0 + g0 * (w[0] * dl)
     p1 = p1 + g1 * (w[1] * dl)
     p2 = p2 + g2 * (w[2] * dl)
     p3 = p3 + g3 * (w[3] * dl)
-    lam[worldid, t * NCON + ci] = li_ + dl
+    lam[worldid, lbase + ci] = li_ + dl
     imp0 += g0 * (dl / dt)
     imp1 += g1 * (dl / dt)
     imp2 += g2 * (dl / dt)
