@@ -177,7 +177,8 @@ def poses_between(
   poses_out.com[worldid, cid] = com
   poses_out.pos[worldid, cid] = pos
   poses_out.rot[worldid, cid] = rot @ poses_a.rot[worldid, cid]
-  poses_out.vel[worldid, cid] = poses_b.vel[worldid, cid] + wp.cross(omega, pos - poses_b.pos[worldid, cid])
+  # the velocity of the geom centre about the body's centre of mass where both are now
+  poses_out.vel[worldid, cid] = poses_b.vel[worldid, cid] + wp.cross(omega, (pos - com) - (poses_b.pos[worldid, cid] - com_b))
   poses_out.omega[worldid, cid] = omega
 
 

@@ -110,22 +110,16 @@ def _drive(sim):
   sim.step(NSTEP)
 
 
-# The sponges' solves per substep are chosen at load for the stiffest, lightest sponge, so worlds
-# that differ in `young` or `density` are loaded at the bound's end (the largest young, the
-# default density here) and moved per world with set_param, as the tasks do
+# The sponges' solves per substep are chosen at load for the stiffest, lightest sponge, so the
+# batched scene is loaded at the largest `young` (and the default, smallest `density`) and lowered
+# per world, as the tasks do; each single scene fixes the same solves (`solves`) and sets its value
+# in the MJCF
 STIFFEST = {"young": SPONGE_KEYS["young"]}
-LATER = ("density",)  # heavier than the default: set after load
 
 
-def _load_stiffest(sponge_extra=None, fluid_extra=None, nworld=1):
-  """The scene loaded at the bound's end, then set to `sponge_extra`'s values or the defaults."""
-  extra = dict(sponge_extra or {})
-  later = {k: extra.pop(k) for k in LATER if k in extra}
-  sim = mjsponge.load(_scene(sponge_extra={**extra, **STIFFEST}, fluid_extra=fluid_extra), nworld=nworld, device="cpu")
-  if "young" not in extra:
-    sim.set_param("sponge", "young", float(_default("sponge", "young")))
-  for k, v in later.items():
-    sim.set_param("sponge", k, v)
+def _load_stiffest(nworld):
+  sim = mjsponge.load(_scene(sponge_extra=STIFFEST), nworld=nworld, device="cpu")
+  sim.set_param("sponge", "young", float(_default("sponge", "young")))
   return sim
 
 
@@ -154,10 +148,11 @@ def _default(body, key):
 def test_a_world_with_its_own_value_matches_a_scene_that_sets_it(batched, key):
   sim, keys = batched
   w = keys.index(key) + 1
+  solves = {"solves": sim.sponge_cycles}
   if key in SPONGE_KEYS:
-    alone = _load_stiffest(sponge_extra={key: SPONGE_KEYS[key]})
+    alone = mjsponge.load(_scene(sponge_extra={key: SPONGE_KEYS[key], **solves}), device="cpu")
   else:
-    alone = _load_stiffest(fluid_extra={key: FLUID_KEYS[key]})
+    alone = mjsponge.load(_scene(sponge_extra=solves, fluid_extra={key: FLUID_KEYS[key]}), device="cpu")
   assert (alone.nsubstep, alone.sponge_cycles) == (sim.nsubstep, sim.sponge_cycles)
   _drive(alone)
   mine, ref, base = _state(sim, w), _state(alone, 0), _state(sim, 0)

@@ -57,7 +57,12 @@ def test_the_counter_sees_an_allocation():
 
 @pytest.fixture(scope="module")
 def wet():
-  return mjsponge.load(os.path.join(ROOT, "models", "ball_on_wet_sponge.xml"), nworld=2, device="cpu")
+  # two solves per water substep, so that the counts see the sponges' cycles and their poses
+  with open(os.path.join(ROOT, "models", "ball_on_wet_sponge.xml")) as f:
+    xml = f.read().replace('<plugin plugin="mjsponge.sponge">', '<plugin plugin="mjsponge.sponge"><config key="solves" value="2"/>', 1)
+  sim = mjsponge.load(xml, nworld=2, device="cpu")
+  assert sim.sponge_cycles == 2
+  return sim
 
 
 def _step_counts(sim, fused):

@@ -453,6 +453,31 @@ def test_solves_key_fixes_the_solves_per_water_substep():
     mjsponge.load(fixed, device="cpu")
 
 
+FALLING_WET = """<mujoco><extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
+  <option timestep="0.002"/>
+  <worldbody>
+    <body name="sponge" pos="0 0 0.3"><plugin plugin="mjsponge.sponge">
+      <config key="size" value="0.02 0.02 0.02"/><config key="spacing" value="0.01"/><config key="saturation" value="1"/>
+      <config key="solves" value="4"/></plugin></body>
+    <body name="drop" pos="0.15 0 0.3"><plugin plugin="mjsponge.fluid">
+      <config key="size" value="0.01 0.01 0.01"/><config key="spacing" value="0.01"/>
+      <config key="domain" value="-0.2 -0.2 -0.2 0.3 0.2 0.5"/></plugin></body>
+  </worldbody></mujoco>"""
+
+
+def test_a_full_sponge_falls_freely_with_several_solves_per_substep():
+  """Nodes, the pore water they drag and a far drop all fall at g: the dragged water rides with
+  the node through the solves and must get back the velocity the node ends with (handing back
+  the mean over the substep instead slowed this fall by 10% at 4 solves)."""
+  sim = mjsponge.load(FALLING_WET, device="cpu")
+  assert sim.sponge_cycles == 4
+  sim.step(20)
+  vz = -9.81 * sim.time
+  assert sim.sponges["sponge"].velocities()[0, :, 2].mean() == pytest.approx(vz, rel=0.005)
+  for name, f in sim.fluids.items():
+    assert f.velocities()[0, :, 2].mean() == pytest.approx(vz, rel=0.005), name
+
+
 def _hang_far_away(dx: float, dy: float) -> str:
   """sponge_hang.xml with everything moved by (dx, dy, 0) in a frame."""
   with open(os.path.join(ROOT, "models", "sponge_hang.xml")) as f:

@@ -319,21 +319,22 @@ def node_give_back(
   pores: PoreMaterial,
   pin_collider: wp.array(dtype=int),
   colliders: Colliders,
-  dt: float,
+  dt_solve: float,  # the sponges' solve, s
   # State in:
   poses: ColliderPoses,
+  x_prev: wp.array(dtype=wp.vec3),  # the last solve's start
   x: wp.array(dtype=wp.vec3),
   lump_v_in: wp.array(dtype=wp.vec3),
   drag_mass_in: wp.array(dtype=float),
   # State out:
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """The water's side of the implicit drag, from the node's mean velocity over the substep (its
-  solves moved it from `nodes.x`)."""
+  """The water's side of the implicit drag, from the node's velocity at the end of the substep's
+  last solve: the dragged water rode with the node through the solves (its added mass), and the
+  sponge keeps only its own mass at that velocity."""
   worldid, k = wp.tid()
   n = worldid * nodes.nnode + k
-  # the sponge's damping, internal to the sponge, is in it only where the substep had several solves
-  vs = (x[n] - nodes.x[n]) / dt
+  vs = (x[n] - x_prev[n]) / dt_solve  # before the sponge's damping, which is internal to the sponge
   md = drag_mass_in[n]
   dvf = (vs - lump_v_in[n]) * pores.ratio[worldid % pores.ratio.shape[0], k]
   if md <= 0.0:
@@ -516,10 +517,11 @@ class PoreCoupling:
     )
 
   def give_back(self, fm: FluidModel, fs: FluidState, sm: SpongeModel, ss: SpongeState, cs: ColliderSet,
-                poses_next: ColliderPoses, dt: float, body_impulse):
+                poses_next: ColliderPoses, dt_solve: float, body_impulse):
     wp.launch(
       node_give_back, dim=(self.nworld, sm.nnode),
-      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, ss.x, self.lump_v, self.drag_mass],
+      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt_solve, poses_next, ss.x_prev, ss.x,
+              self.lump_v, self.drag_mass],
       outputs=[body_impulse], device=self.device,
     )
     wp.launch(
