@@ -14,7 +14,7 @@
       per sponge cycle (one, or more where the sponges' stress wave needs a shorter step):
         poses_between               the colliders where they are at the cycle's end
         sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
-      pores.give_back               the water's side of the drag, from the nodes' velocity after the last solve
+      pores.give_back               the water's side of the drag, from the nodes' mean velocity over the substep
       water.integrate               positions, walls, health
     water.publish                   the water in original particle order, for the views
     bodies.apply                    the step's impulses as forces in xfrc_applied
@@ -78,7 +78,7 @@ def substep(sim, s: int, poses_now, poses_next, dt: float):
       sponge.finish(sm, ss, dt / ncycle, sim.health)
   if wm is not None:
     if pores is not None:
-      pores.give_back(wm, ws, sm, ss, cs, poses_next, dt / sim.sponge_cycles, imp)
+      pores.give_back(wm, ws, sm, ss, cs, poses_next, dt, imp)
     water.integrate(wm, ws, cs, poses_next, dt, sim.health, imp)
 
 

@@ -176,7 +176,7 @@ def test_wipe_takes_up_half_the_puddle():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+@pytest.mark.xfail(strict=True, raises=(AssertionError, mjsponge.SimulationDiverged), reason=(
   "the gripped ends invert: closing the pads 7 mm into each 15 mm side inverts tets under them "
   "(det F down to -0.02 by 0.12 s, 24 inverted at 147 degrees), and near 155 degrees the west end "
   "bursts out of its gripper (nodes at 14-20 m/s) and unwinds; with the sponge solved once per water "

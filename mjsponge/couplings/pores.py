@@ -319,22 +319,22 @@ def node_give_back(
   pores: PoreMaterial,
   pin_collider: wp.array(dtype=int),
   colliders: Colliders,
-  dt_solve: float,  # the sponges' solve, s
+  dt: float,
   # State in:
   poses: ColliderPoses,
-  x_prev: wp.array(dtype=wp.vec3),  # the last solve's start
   x: wp.array(dtype=wp.vec3),
   lump_v_in: wp.array(dtype=wp.vec3),
   drag_mass_in: wp.array(dtype=float),
   # State out:
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """The water's side of the implicit drag, from the node's velocity at the end of the substep's
-  last solve: the dragged water rode with the node through the solves (its added mass), and the
-  sponge keeps only its own mass at that velocity."""
+  """The water's side of the implicit drag, from the node's mean velocity over the substep (its
+  solves moved it from `nodes.x`). With several solves, the velocity after the last one keeps a
+  free fall's momentum but drained a stiff slab 35% slower than Darcy (NOTES.md, "Wet
+  stiffness"); the mean drains it at Darcy's rate and loses a free fall's 10% at 4 solves."""
   worldid, k = wp.tid()
   n = worldid * nodes.nnode + k
-  vs = (x[n] - x_prev[n]) / dt_solve  # before the sponge's damping, which is internal to the sponge
+  vs = (x[n] - nodes.x[n]) / dt
   md = drag_mass_in[n]
   dvf = (vs - lump_v_in[n]) * pores.ratio[worldid % pores.ratio.shape[0], k]
   if md <= 0.0:
@@ -517,11 +517,10 @@ class PoreCoupling:
     )
 
   def give_back(self, fm: FluidModel, fs: FluidState, sm: SpongeModel, ss: SpongeState, cs: ColliderSet,
-                poses_next: ColliderPoses, dt_solve: float, body_impulse):
+                poses_next: ColliderPoses, dt: float, body_impulse):
     wp.launch(
       node_give_back, dim=(self.nworld, sm.nnode),
-      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt_solve, poses_next, ss.x_prev, ss.x,
-              self.lump_v, self.drag_mass],
+      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, ss.x, self.lump_v, self.drag_mass],
       outputs=[body_impulse], device=self.device,
     )
     wp.launch(
