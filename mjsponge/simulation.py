@@ -123,7 +123,7 @@ class Simulation:
     self.pores = self.absorbed = None
     self.nsubstep, self.substep_dt = 1, self.timestep
     self.sponge_cycles, self.sponge_dt = 1, self.timestep
-    self._carried = None  # kg/m^3 of pore water each sponge drags at load (`_sponge_bound_wet`)
+    self._carried = None  # kg/m^3 of pore water each sponge drags through a solve, at load (`_carried_at`)
     if sponge_specs:
       self.sponge_model = sponge_model.build_model(sponge_specs, mjm, mjd, self.colliders, device, self.source)
       self._check_sponge_memory(sponge_specs[0].body)
@@ -139,7 +139,7 @@ class Simulation:
         self.sponge_cycles = max(self._sponge_cycles().values())
         self.sponge_dt = self.substep_dt / self.sponge_cycles
         self.pores = pores_mod.PoreCoupling(self.water_model, self.sponge_model, nworld, device)
-        self.pores.set_material(self.water_model, self.sponge_model, self.substep_dt)
+        self.pores.set_material(self.water_model, self.sponge_model, self.sponge_dt)
         self.absorbed = pores_mod.AbsorbedMass(self.water_model, self.water_state, self.sponge_model, self.sponge_state, device)
         self._prime_saturation()
       else:
@@ -244,28 +244,45 @@ class Simulation:
 
   def _sponge_cycles(self) -> dict:
     """Each sponge's solves per water substep: its `solves` key, or (0) as many as its stress
-    wave needs (`_sponge_bound_wet`). The scene runs the most of them for every sponge."""
-    return {
-      b.name: b.config["solves"] or max(1, math.ceil(self.substep_dt / self._sponge_bound_wet(b.name) - 1e-9))
-      for b in self.sponge_model.blocks
-    }
+    wave needs. The water a node drags grows with the solve's length (`_carried_at`), so the
+    count is the fixed point of k = ceil(substep / bound(substep / k)), reached from k = 1 (the
+    bound only falls as k grows, and never below the dry one). The scene runs the most of them
+    for every sponge, and `_carried` keeps the dragged water at that solve."""
+    h = self.substep_dt
+    cycles = {}
+    for b in self.sponge_model.blocks:
+      k = b.config["solves"]
+      if not k:
+        k = 1
+        for _ in range(10000):
+          carried = self._carried_at(h / k)
+          need = max(1, math.ceil(h / self.sponge_model.dt_max(lambda b, v: carried[b.name], b.name) - 1e-9))
+          if need <= k:
+            break
+          k = need
+      cycles[b.name] = k
+    self._carried = self._carried_at(h / max(cycles.values()))
+    return cycles
+
+  def _carried_at(self, h: float) -> dict:
+    """The pore water each sponge drags through a solve of length h, kg/m^3: within it each node
+    carries the water around it as an added mass M h / (tau + h) (`pores.node_lump`), which slows
+    the stress wave. It is counted as the sponges start (their `saturation` and the load's
+    porosity, permeability and viscosity), so a sponge that dries as it runs is solved a little
+    softer, one that soaks up water a little stiffer, and per-world pore values (`set_param`)
+    do not move the bound."""
+    nu = float(np.min(self.water_model.values["viscosity"]))
+    rho_w = float(np.min(self.water_model.values["density"]))
+    carried = {}
+    for b, v in zip(self.sponge_model.blocks, self.sponge_model.values):
+      phi = float(np.min(v["porosity"]))
+      rate = h * nu * phi / float(np.max(v["permeability"]))
+      carried[b.name] = rho_w * phi * b.config["saturation"] * rate / (1.0 + rate)
+    return carried
 
   def _sponge_bound_wet(self, only: str = None) -> float:
-    """The sponges' solve bound in a wet scene, s. Within a water substep each node drags the pore
-    water around it as an added mass M h / (tau + h) (`pores.node_lump`, h the water's substep),
-    which slows the stress wave. That water is counted as the sponges start (their `saturation`
-    and the load's porosity, permeability and viscosity; `_carried` keeps it), so a sponge that
-    dries as it runs is solved a little softer, one that soaks up water a little stiffer, and
-    per-world pore values (`set_param`) do not move the bound."""
-    if self._carried is None:
-      nu = float(np.min(self.water_model.values["viscosity"]))
-      rho_w = float(np.min(self.water_model.values["density"]))
-      h = self.substep_dt
-      self._carried = {}
-      for b, v in zip(self.sponge_model.blocks, self.sponge_model.values):
-        phi = float(np.min(v["porosity"]))
-        rate = h * nu * phi / float(np.max(v["permeability"]))
-        self._carried[b.name] = rho_w * phi * b.config["saturation"] * rate / (1.0 + rate)
+    """The sponges' solve bound in a wet scene, s, with the pore water they drag at the solve
+    chosen at load (`_carried`)."""
     return self.sponge_model.dt_max(lambda b, v: self._carried[b.name], only)
 
   def _prime_saturation(self):
@@ -543,7 +560,7 @@ class Simulation:
       if self.pores is None:
         sponge_model.set_inv_mass(sm, self.sponge_state)
     if self.pores is not None:
-      self.pores.set_material(wm, sm, self.substep_dt)
+      self.pores.set_material(wm, sm, self.sponge_dt)
 
   # -- outputs --------------------------------------------------------------------------------
 

@@ -13,8 +13,9 @@
       bodies.advance, poses         bodies moved by the impulses so far; collider poses at the substep's end
       per sponge cycle (one, or more where the sponges' stress wave needs a shorter step):
         poses_between               the colliders where they are at the cycle's end
+        pores.drag                  (from the second) the water's side of the last solve's drag, the added mass again
         sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
-      pores.give_back               the water's side of the drag, from the nodes' mean velocity over the substep
+      pores.give_back               the water's side of the last solve's drag, to the particles
       water.integrate               positions, walls, health
     water.publish                   the water in original particle order, for the views
     bodies.apply                    the step's impulses as forces in xfrc_applied
@@ -60,12 +61,16 @@ def substep(sim, s: int, poses_now, poses_next, dt: float):
     # this substep's forces on bodies go to `bm.fresh`: the bodies feel them before they move
     water.forces(wm, ws, cs, poses_now, dt, bm.fresh)
     if pores is not None:
-      pores.lump(wm, ws, sm, ss, cs, poses_now, dt, bm.fresh)
+      pores.lump(wm, ws, sm, ss, cs, poses_now, dt, sim.sponge_cycles, bm.fresh)
   bodies.advance(bm, sim.data, s, sim.nsubstep, dt, imp)
   bodies.poses(cs, bm, sim.data, poses_next)
   if sm is not None:
     ncycle = sim.sponge_cycles
+    h = dt / ncycle
+    poses = poses_next
     for c in range(ncycle):
+      if c > 0 and pores is not None:
+        pores.drag(sm, ss, cs, poses, h, imp)
       poses = poses_next
       if c + 1 < ncycle and cs.nposed:
         poses = sim.cycle_poses
@@ -73,12 +78,12 @@ def substep(sim, s: int, poses_now, poses_next, dt: float):
           geometry.poses_between, dim=(sim.nworld, cs.nposed), inputs=[poses_now, poses_next, (c + 1) / ncycle, dt],
           outputs=[poses], device=sim.device,
         )
-      sponge.predict_positions(sm, ss, cs, poses, dt / ncycle, imp)
-      sponge.solve(sm, ss, cs, poses, dt / ncycle, imp)
-      sponge.finish(sm, ss, dt / ncycle, sim.health)
+      sponge.predict_positions(sm, ss, cs, poses, h, imp)
+      sponge.solve(sm, ss, cs, poses, h, imp)
+      sponge.finish(sm, ss, h, sim.health)
   if wm is not None:
     if pores is not None:
-      pores.give_back(wm, ws, sm, ss, cs, poses_next, dt, imp)
+      pores.give_back(wm, ws, sm, ss, cs, poses_next, dt / sim.sponge_cycles, imp)
     water.integrate(wm, ws, cs, poses_next, dt, sim.health, imp)
 
 

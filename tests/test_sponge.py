@@ -465,12 +465,9 @@ FALLING_WET = """<mujoco><extension><plugin plugin="mjsponge.sponge"/><plugin pl
   </worldbody></mujoco>"""
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-  "the water's side of the drag takes the node's mean velocity over the substep, which trails a "
-  "free fall's end velocity: 10% slow at 4 solves; the end velocity keeps this fall exact but "
-  "drained test_darcy_drainage_velocity's stiff slab 35% below Darcy (NOTES.md, 'Wet stiffness')"))
 def test_a_full_sponge_falls_freely_with_several_solves_per_substep():
-  """Nodes, the pore water they drag and a far drop all fall at g with 4 solves per substep."""
+  """Nodes, the pore water they drag and a far drop all fall at g with 4 solves per substep. With
+  the drag exchanged once per substep at the node's mean velocity it fell 10% slow."""
   sim = mjsponge.load(FALLING_WET, device="cpu")
   assert sim.sponge_cycles == 4
   sim.step(20)

@@ -143,13 +143,21 @@ def test_squeeze_over_the_bowl():
   assert not task.timed_out(), task.log
   before = task.marks["absorbed_before"]
   after = sponge.absorbed_mass()
-  # the full sponge (36 particles of 1 g in 32 cm^3 of pores) presses out at least the pore volume
-  # the squeeze takes: 33.1 -> 25.6 cm^3 here, 6.8 g of pore space, and 9 g leave. (A third of
-  # the water, asked before 2026-12-18, was the trimmed lattice's figure: softer at its faces, it
-  # was squeezed 31% against 23% by the same grip)
-  removed = sponge.block.config["porosity"] * float(sim.water_model.values["density"][0]) * (volume0 - sponge.volume())
+  # the squeeze presses out what the squeezed pores cannot hold: after it the sponge holds no more
+  # than its pore space. 36 particles of 1 g start in 36.6 cm^3 (33 g of pores); gripped, it is
+  # 32.9 cm^3 (29.6 g) and drips to 28-29 g while carried (no retention at saturation 1), so it is
+  # not quite full when the squeeze starts; from there to 24-25 cm^3 it pressed out 6-10 g (7 g of
+  # pore space). Asked before
+  # 2026-12-18 (fourth session): out >= the pore space taken, which holds only for a full sponge.
+  # (A third of the water, asked earlier, was the trimmed lattice's figure: softer at its faces,
+  # it was squeezed 31% against 23% by the same grip)
+  rho = float(sim.water_model.values["density"][0])
+  phi = sponge.block.config["porosity"]
+  removed = phi * rho * (volume0 - sponge.volume())
   assert np.all(removed > 0.1 * before), f"the squeeze took {removed * 1e3} g of pore space"
-  assert np.all(before - after >= removed), f"absorbed {before * 1e3} -> {after * 1e3} g; the squeeze took {removed * 1e3} g of pore space"
+  assert np.all(after <= phi * rho * sponge.volume()), (
+    f"absorbed {before * 1e3} -> {after * 1e3} g, pore space {phi * rho * volume0 * 1e3} -> {phi * rho * sponge.volume() * 1e3} g")
+  assert np.all(before - after > 0.5 * removed), f"absorbed {before * 1e3} -> {after * 1e3} g; the squeeze took {removed * 1e3} g of pore space"
   assert np.all(sim.water_in_site("bowl") > bowl0 + 0.25 * (before - after)), (bowl0, sim.water_in_site("bowl"))
   rms = np.sqrt(np.mean(np.square(speeds)))
   assert rms < 1e-3, f"finger RMS speed while holding the wet sponge: {rms * 1e3:.2f} mm/s"

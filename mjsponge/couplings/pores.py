@@ -12,10 +12,14 @@ explicitly and adds its terms between their phases. Each substep (`mjsponge.step
               impulses by construction;
   lump        the water around each node, kernel-weighted, and the node's share of the implicit
               Darcy drag: eliminating the water's new velocity leaves the node an added mass
-              M dt / (tau + dt) moving at the water's velocity, which the sponge's constraint
-              solve carries (`node_lump`);
-  give_back   after the sponge's solve, the water's opposite velocity change from the nodes'
-              final velocities (`node_give_back`, then `pore_give_back` per particle).
+              M h / (tau + h) moving at the water's velocity, which the sponge's constraint
+              solve carries (`node_lump`; h the sponges' solve, the substep or a part of it);
+  drag        between the sponges' solves of one substep: the water lumped at each node takes
+              its side of the last solve's drag and a solve's share of its own acceleration,
+              and the node takes its added mass again (`node_drag`), so momentum is exchanged
+              solve by solve and both sides accelerate together (a full sponge falls freely);
+  give_back   after the sponge's last solve, the water's side of its drag (`node_drag`), then
+              every particle's share of the water's velocity change (`pore_give_back`).
 Node arrays are flat over worlds like the sponge's, (nworld * nnode,); material arrays have a
 leading world axis of 1 or nworld. Equations: docs/physics.md, "Sponge and water".
 """
@@ -50,7 +54,7 @@ class ControlNodes:
   surface: wp.array(dtype=int)  # (nnode,) 1 on the sponge's surface layer
   pressure: wp.array(dtype=float)  # (nworld * nnode,) control pressure, Pa (<= 0: suction)
   force: wp.array(dtype=wp.vec3)  # (nworld * nnode,) the water's force on the node this substep, N
-  dv: wp.array(dtype=wp.vec3)  # (nworld * nnode,) drag velocity change of the water lumped at the node
+  dv: wp.array(dtype=wp.vec3)  # (nworld * nnode,) drag velocity change of the water lumped at the node this substep
   sorted: wp.array(dtype=int)  # node slots ordered by cell (values of the radix sort)
   cell_start: wp.array(dtype=int)  # (nworld * ncell,)
   cell_end: wp.array(dtype=int)
@@ -63,7 +67,7 @@ class PoreMaterial:
   suction: wp.array2d(dtype=float)  # capillary pressure p_c, Pa
   porosity: wp.array2d(dtype=float)
   drag_rate: wp.array2d(dtype=float)  # 1 / tau = nu porosity / permeability, 1/s
-  ratio: wp.array2d(dtype=float)  # (dt / tau) / (1 + dt / tau) at the substep
+  ratio: wp.array2d(dtype=float)  # (h / tau) / (1 + h / tau) at the sponges' solve h
 
 
 @wp.func
@@ -251,9 +255,11 @@ def node_lump(
   colliders: Colliders,
   gravity: wp.vec3,
   dt: float,
+  ncycle: int,
   # State in:
   poses: ColliderPoses,
   x_in: wp.array(dtype=wp.vec3),  # particles, sorted
+  v_start_in: wp.array(dtype=wp.vec3),  # the water's velocity at the substep's start
   v_in: wp.array(dtype=wp.vec3),  # the water's velocity after the force phase
   chi_in: wp.array(dtype=float),
   cell_start_in: wp.array(dtype=int),
@@ -262,12 +268,16 @@ def node_lump(
   v_node: wp.array(dtype=wp.vec3),
   inv_mass_out: wp.array(dtype=float),
   lump_v_out: wp.array(dtype=wp.vec3),
+  lump_step_out: wp.array(dtype=wp.vec3),
   drag_mass_out: wp.array(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """The water lumped at each node and the node's share of the implicit drag: a node dragging
-  water of mass M with relaxation time tau moves in this substep as if it carried the added mass
-  M dt / (tau + dt) at the water's velocity; the water's pair force (`pore_forces`) acts too."""
+  water of mass M with relaxation time tau moves in a solve of length h as if it carried the
+  added mass M h / (tau + h) at the water's velocity; the water's pair force (`pore_forces`) acts
+  too. With several solves per substep the lumped water starts a solve's share of its
+  acceleration over the substep into it and gains a share before each further solve
+  (`node_drag`)."""
   worldid, k = wp.tid()
   mat = material[worldid % material.shape[0]]
   pw = worldid % pores.drag_rate.shape[0]
@@ -277,6 +287,7 @@ def node_lump(
   h = params.h
   lump_m = float(0.0)
   lump_p = wp.vec3(0.0)
+  lump_p0 = wp.vec3(0.0)
   nb = neighbourhood(grid, worldid, xn, 1)
   for q in range(nb.count):
     cell = neighbour_cell(grid, nb, q)
@@ -291,16 +302,26 @@ def node_lump(
         wgt = vol * cubic_w(d, h) / wp.max(chi_in[j], 0.5)
         lump_m += wgt
         lump_p += v_in[j] * wgt
+        lump_p0 += v_start_in[j] * wgt
   lump_m *= mat.mass
   lump_p *= mat.mass
+  lump_p0 *= mat.mass
   f = nodes.force[n]
   vf = wp.vec3(0.0)
+  step = wp.vec3(0.0)
   if lump_m > 0.0:
     vf = lump_p / lump_m
-  rate = dt * pores.drag_rate[pw, k]
+    step = (vf - lump_p0 / lump_m) / float(ncycle)
+  # the first solve's water velocity: a solve's share of the substep's acceleration in it (one
+  # solve: all of it, vf exactly)
+  u = vf - step * float(ncycle - 1)
+  hc = dt / float(ncycle)
+  rate = hc * pores.drag_rate[pw, k]
   md = lump_m * rate / (1.0 + rate)
-  lump_v_out[n] = vf
+  lump_v_out[n] = u
+  lump_step_out[n] = step
   drag_mass_out[n] = md
+  nodes.dv[n] = wp.vec3(0.0)
   cid = sponge_nodes.pin_collider[k]
   if cid >= 0:
     add_body_impulse(colliders, poses, worldid, cid, xn, f * dt, body_impulse)
@@ -308,41 +329,55 @@ def node_lump(
   else:
     m = sponge_nodes.mass[worldid % sponge_nodes.mass.shape[0], k]
     # the sponge's predict adds gravity for the node's own mass only
-    v_node[n] = (v_node[n] * m + f * dt + (vf - gravity * dt) * md) / (m + md)
+    v_node[n] = (v_node[n] * m + f * dt + (u - gravity * hc) * md) / (m + md)
     inv_mass_out[n] = 1.0 / (m + md)
 
 
 @wp.kernel
-def node_give_back(
+def node_drag(
   # Model:
   nodes: ControlNodes,
   pores: PoreMaterial,
-  pin_collider: wp.array(dtype=int),
+  sponge_nodes: NodeModel,
   colliders: Colliders,
-  dt: float,
+  gravity: wp.vec3,
+  h: float,  # the solve's length, s
+  last: int,  # 1 after the substep's last solve
   # State in:
-  poses: ColliderPoses,
+  poses: ColliderPoses,  # the colliders at the solve's end
   x: wp.array(dtype=wp.vec3),
-  lump_v_in: wp.array(dtype=wp.vec3),
+  x_prev: wp.array(dtype=wp.vec3),  # the nodes at the solve's start
   drag_mass_in: wp.array(dtype=float),
-  # State out:
+  lump_step_in: wp.array(dtype=wp.vec3),
+  # State in/out:
+  lump_v: wp.array(dtype=wp.vec3),
+  v_node: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """The water's side of the implicit drag, from the node's mean velocity over the substep (its
-  solves moved it from `nodes.x`). With several solves, the velocity after the last one keeps a
-  free fall's momentum but drained a stiff slab 35% slower than Darcy (NOTES.md, "Wet
-  stiffness"); the mean drains it at Darcy's rate and loses a free fall's 10% at 4 solves."""
+  """The water's side of a solve's implicit drag, from the node's velocity over that solve (its
+  positions; a pinned node's drag goes to its body); before a further solve the lumped water
+  gains that solve's share of its acceleration and the node takes its added mass again. Each
+  solve's exchange is exactly opposite on the two sides, and the sum over the solves is the drag
+  at the node's mean velocity over the substep (so a vibrating stiff sponge drains at Darcy's
+  rate, not at whatever velocity its last solve ended with)."""
   worldid, k = wp.tid()
   n = worldid * nodes.nnode + k
-  vs = (x[n] - nodes.x[n]) / dt
   md = drag_mass_in[n]
-  dvf = (vs - lump_v_in[n]) * pores.ratio[worldid % pores.ratio.shape[0], k]
-  if md <= 0.0:
-    dvf = wp.vec3(0.0)
-  nodes.dv[n] = dvf
-  cid = pin_collider[k]
-  if cid >= 0 and md > 0.0:
-    add_body_impulse(colliders, poses, worldid, cid, nodes.x[n], (lump_v_in[n] - vs) * md, body_impulse)
+  u = lump_v[n]
+  cid = sponge_nodes.pin_collider[k]
+  if md > 0.0:
+    vs = (x[n] - x_prev[n]) / h
+    dvf = (vs - u) * pores.ratio[worldid % pores.ratio.shape[0], k]
+    nodes.dv[n] = nodes.dv[n] + dvf
+    if cid >= 0:
+      add_body_impulse(colliders, poses, worldid, cid, x_prev[n], (u - vs) * md, body_impulse)
+    u = u + dvf
+  if last == 0:
+    u = u + lump_step_in[n]
+    lump_v[n] = u
+    if cid < 0 and md > 0.0:
+      m = sponge_nodes.mass[worldid % sponge_nodes.mass.shape[0], k]
+      v_node[n] = (v_node[n] * m + (u - gravity * h) * md) / (m + md)
 
 
 @wp.kernel
@@ -448,11 +483,13 @@ class PoreCoupling:
     self.material = PoreMaterial()
     self.chi = wp.zeros(nworld * fm.n, dtype=float, device=device)  # the nodes' kernel sum per particle
     self.lump_v = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
+    self.lump_step = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     self.drag_mass = wp.zeros(nworld * nn, dtype=float, device=device)
     self.nworld = nworld
 
   def set_material(self, fm: FluidModel, sm: SpongeModel, dt: float):
-    """The per-world pore arrays from the sponges' and the water's values, at substep dt."""
+    """The per-world pore arrays from the sponges' and the water's values, at the sponges' solve
+    dt (the substep over the solves per substep)."""
     nw = max([len(a) for v in sm.values for a in v.values()] + [len(a) for a in fm.values.values()])
     suction, porosity, rate = [], [], []
     for w in range(nw):
@@ -507,22 +544,29 @@ class PoreCoupling:
     )
 
   def lump(self, fm: FluidModel, fs: FluidState, sm: SpongeModel, ss: SpongeState, cs: ColliderSet,
-           poses: ColliderPoses, dt: float, body_impulse):
+           poses: ColliderPoses, dt: float, ncycle: int, body_impulse):
     c = fs.cells
     wp.launch(
       node_lump, dim=(self.nworld, sm.nnode),
-      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, dt,
-              poses, fs.x_sorted, fs.v_star, self.chi, c.cell_start, c.cell_end],
-      outputs=[ss.v, ss.inv_mass, self.lump_v, self.drag_mass, body_impulse], device=self.device,
+      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, dt, ncycle,
+              poses, fs.x_sorted, fs.v_sorted, fs.v_star, self.chi, c.cell_start, c.cell_end],
+      outputs=[ss.v, ss.inv_mass, self.lump_v, self.lump_step, self.drag_mass, body_impulse], device=self.device,
+    )
+
+  def drag(self, sm: SpongeModel, ss: SpongeState, cs: ColliderSet, poses: ColliderPoses, h: float, body_impulse,
+           last: bool = False):
+    """After a sponge solve of length h: the water's side of its drag; unless it was the last of
+    the substep, the node's added mass for the next."""
+    wp.launch(
+      node_drag, dim=(self.nworld, sm.nnode),
+      inputs=[self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, h, int(last), poses, ss.x, ss.x_prev,
+              self.drag_mass, self.lump_step],
+      outputs=[self.lump_v, ss.v, body_impulse], device=self.device,
     )
 
   def give_back(self, fm: FluidModel, fs: FluidState, sm: SpongeModel, ss: SpongeState, cs: ColliderSet,
-                poses_next: ColliderPoses, dt: float, body_impulse):
-    wp.launch(
-      node_give_back, dim=(self.nworld, sm.nnode),
-      inputs=[self.nodes, self.material, sm.nodes.pin_collider, cs.colliders, dt, poses_next, ss.x, self.lump_v, self.drag_mass],
-      outputs=[body_impulse], device=self.device,
-    )
+                poses_next: ColliderPoses, h: float, body_impulse):
+    self.drag(sm, ss, cs, poses_next, h, body_impulse, last=True)
     wp.launch(
       pore_give_back, dim=(self.nworld, fm.n),
       inputs=[fm.params, fm.grid, self.nodes, fs.x_sorted, self.chi, fs.v_star], device=self.device,

@@ -5,7 +5,9 @@ The states in tests/data/golden were first recorded on 2026-12-15, before the Mo
 and again on 2026-12-17 after changes meant to move them: bodies that move within the step,
 drops that stick to walls, the fluid grid that fits its box; and on 2026-12-18 when the sponge
 solve began to move displacements with the float32 remainder carried; sponge_in_water alone again
-later that day, when the sponges in wet scenes began to solve several times per water substep. `tests/test_golden.py` compares the current code
+later that day, when the sponges in wet scenes began to solve several times per water substep,
+and again when the implicit drag began to be exchanged solve by solve (the only scene with
+several solves). `tests/test_golden.py` compares the current code
 with them. Record again (and say why in the commit) when a change of the physics is meant to
 move them.
 """
