@@ -183,29 +183,6 @@ def momenta(m, x, v, about_centre=False):
   return (m[:, None] * v).sum(0), (m[:, None] * np.cross(x - c, v)).sum(0)
 
 
-def tet_volume_ratios(lat, rest, x):
-  e = lambda p: np.stack([p[lat.tets[:, k]] - p[lat.tets[:, 0]] for k in (1, 2, 3)], -1)
-  return np.linalg.det(e(x)) / np.linalg.det(e(rest))
-
-
-def test_no_tet_stays_below_the_volume_floor():
-  """Flattened to 5% or 2% of its height, a sponge too soft to undo it in one step (young 1 Pa):
-  the hard floor det F >= J_MIN (`sponge.solver`) alone lifts every tet to it, and nothing else
-  moves them far (without the floor they stayed at 0.05 and 0.02). A whole sponge mirrored (-50%)
-  is not undone in one step: its tets' floors fight each other (min -0.37 after 8 sweeps)."""
-  xml = FREE.format(iterations=8, damping=0).replace('<config key="spacing" value="0.01"/>', '<config key="spacing" value="0.01"/><config key="young" value="1"/>')
-  sim = mjsponge.load(xml, device="cpu")
-  view = sim.sponges["sponge"]
-  lat, rest = view.block.lattice, view.rest_positions()[0]
-  c = rest.mean(0)
-  for scale in (0.05, 0.02):
-    view.set_positions(c + (rest - c) * np.array([1.0, 1.0, scale]))
-    view.set_velocities(np.zeros_like(rest))
-    sim.step(1)
-    j = tet_volume_ratios(lat, rest, view.positions()[0])
-    assert j.min() > 0.95 * 0.1 and np.all(j < 0.3), (scale, j.min(), j.max())
-
-
 def test_free_sponge_energy_and_momentum(free_sponge):
   sim = free_sponge
   sim.reset()

@@ -185,11 +185,10 @@ def test_wipe_takes_up_half_the_puddle():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=(AssertionError, mjsponge.SimulationDiverged), reason=(
-  "the twist reaches 214 degrees (the volume floor J_MIN; before it the west end burst out at 155), "
-  "but only 19.4% of the water leaves (108 -> 87 g against 86.4 asked), and that is the water above "
-  "the pore space: the twisted sponge keeps its volume (100.8 -> 100.1 cm^3), so nothing is wrung "
-  "out; tets under the pads still invert and the east end bursts out 30 ms after the turn "
-  "(docs/physics.md, 'Known limitation: inverted tets under a hard pinch')"))
+  "the gripped ends invert: closing the pads 7 mm into each 15 mm side inverts tets under them "
+  "(det F down to -0.02 by 0.12 s, 24 inverted at 147 degrees), and near 155 degrees the west end "
+  "bursts out of its gripper (nodes at 14-20 m/s) and unwinds; with the sponge solved once per water "
+  "substep (40% too soft) it burst at 185 degrees, which passed (NOTES.md, 'Wet stiffness')"))
 def test_wring_twists_half_a_turn_and_wrings_water_out():
   sim = mjsponge.load(ROBOTS / "wring_rig.xml", nworld=1, device="cpu")
   task = WringScript(sim)

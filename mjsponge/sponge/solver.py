@@ -21,13 +21,8 @@ from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, 
 from ..types import Health
 from . import lattice
 
-from .model import NCON, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
-
 NCOLOR_K = wp.constant(lattice.NCOLOR)
-# the least volume ratio det F a tet keeps (a hard one-sided constraint after its seven soft ones):
-# a foam pressed to a tenth of its volume has its cells collapsed, and below it a squeezed tet
-# would soon turn inside out (docs/physics.md, "Inversion")
-J_MIN = wp.constant(0.1)
+from .model import NCON, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
 
 
 @wp.func
@@ -160,31 +155,6 @@ def _solve_tet(
     imp1 += g1 * (dl / dt)
     imp2 += g2 * (dl / dt)
     imp3 += g3 * (dl / dt)
-  # the floor on the volume ratio, hard and one-sided (`J_MIN`): stretch and shear are met as well
-  # by a tet's mirror image, so the soft volume term alone let pads pressed into a sponge turn
-  # tets inside out, and an inverted tet pushes its nodes further through
-  f = wp.matrix_from_cols(e1 + (p1 - p0), e2 + (p2 - p0), e3 + (p3 - p0)) @ qinv
-  jac = wp.determinant(f)
-  if jac < J_MIN:
-    f1 = _col(f, 0)
-    f2 = _col(f, 1)
-    f3 = _col(f, 2)
-    gm = wp.matrix_from_cols(wp.cross(f2, f3), wp.cross(f3, f1), wp.cross(f1, f2)) @ wp.transpose(qinv)
-    g1 = _col(gm, 0)
-    g2 = _col(gm, 1)
-    g3 = _col(gm, 2)
-    g0 = -(g1 + g2 + g3)
-    den = w[0] * wp.dot(g0, g0) + w[1] * wp.dot(g1, g1) + w[2] * wp.dot(g2, g2) + w[3] * wp.dot(g3, g3)
-    if den > 1.0e-20:
-      dl = (J_MIN - jac) / den
-      p0 = p0 + g0 * (w[0] * dl)
-      p1 = p1 + g1 * (w[1] * dl)
-      p2 = p2 + g2 * (w[2] * dl)
-      p3 = p3 + g3 * (w[3] * dl)
-      imp0 += g0 * (dl / dt)
-      imp1 += g1 * (dl / dt)
-      imp2 += g2 * (dl / dt)
-      imp3 += g3 * (dl / dt)
   d[ids[0]] = p0
   d[ids[1]] = p1
   d[ids[2]] = p2
