@@ -254,7 +254,7 @@ class Simulation:
       k = b.config["solves"]
       if not k:
         k = 1
-        for _ in range(10000):
+        while True:  # need(k) never falls and never exceeds the dry count: it ends
           carried = self._carried_at(h / k)
           need = max(1, math.ceil(h / self.sponge_model.dt_max(lambda b, v: carried[b.name], b.name) - 1e-9))
           if need <= k:

@@ -256,6 +256,7 @@ def node_lump(
   gravity: wp.vec3,
   dt: float,
   ncycle: int,
+  h_solve: float,  # the sponges' solve, dt / ncycle (as their predict gets it)
   # State in:
   poses: ColliderPoses,
   x_in: wp.array(dtype=wp.vec3),  # particles, sorted
@@ -315,7 +316,7 @@ def node_lump(
   # the first solve's water velocity: a solve's share of the substep's acceleration in it (one
   # solve: all of it, vf exactly)
   u = vf - step * float(ncycle - 1)
-  hc = dt / float(ncycle)
+  hc = h_solve
   rate = hc * pores.drag_rate[pw, k]
   md = lump_m * rate / (1.0 + rate)
   lump_v_out[n] = u
@@ -357,9 +358,10 @@ def node_drag(
   """The water's side of a solve's implicit drag, from the node's velocity over that solve (its
   positions; a pinned node's drag goes to its body); before a further solve the lumped water
   gains that solve's share of its acceleration and the node takes its added mass again. Each
-  solve's exchange is exactly opposite on the two sides, and the sum over the solves is the drag
-  at the node's mean velocity over the substep (so a vibrating stiff sponge drains at Darcy's
-  rate, not at whatever velocity its last solve ended with)."""
+  solve's exchange is opposite on the two sides (to the float32 remainder the node's velocity
+  keeps, `sponge.solver.update_velocity`), and every solve's velocity counts alike, so a
+  vibrating stiff sponge drains at Darcy's rate, not at whatever velocity its last solve ended
+  with."""
   worldid, k = wp.tid()
   n = worldid * nodes.nnode + k
   md = drag_mass_in[n]
@@ -548,7 +550,7 @@ class PoreCoupling:
     c = fs.cells
     wp.launch(
       node_lump, dim=(self.nworld, sm.nnode),
-      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, dt, ncycle,
+      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, dt, ncycle, dt / ncycle,
               poses, fs.x_sorted, fs.v_sorted, fs.v_star, self.chi, c.cell_start, c.cell_end],
       outputs=[ss.v, ss.inv_mass, self.lump_v, self.lump_step, self.drag_mass, body_impulse], device=self.device,
     )
