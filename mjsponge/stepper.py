@@ -14,7 +14,7 @@
       per sponge cycle (one, or more where the sponges' stress wave needs a shorter step):
         poses_between               the colliders where they are at the cycle's end
         pores.drag                  (from the second) the water's side of the last solve's drag, the added mass again
-        sponge.predict, solve, finish XPBD: 24 colour passes and contacts per iteration
+        sponge.predict, solve, finish XPBD: 24 colour passes, contacts, sponge surfaces per iteration
       pores.give_back               the water's side of the last solve's drag, to the particles
       water.integrate               positions, walls, health
     water.publish                   the water in original particle order, for the views

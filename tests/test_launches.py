@@ -87,6 +87,7 @@ def test_the_fused_solve_launches_once_per_substep(wet):
   fused = _step_counts(wet, True)["launch"]
   sm = wet.sponge_model
   nonempty = int(np.count_nonzero(np.diff(sm.color_start)))
-  per_substep = sm.iterations * (nonempty + 1)  # colour passes and the contact pass
+  # colour passes, the contact pass, the surfaces' push and its apply (`selfcontact`)
+  per_substep = sm.iterations * (nonempty + 3)
   assert colours - fused == wet.nsubstep * wet.sponge_cycles * (per_substep - 1), (colours, fused)
   assert nonempty == lattice.NCOLOR

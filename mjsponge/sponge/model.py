@@ -21,7 +21,7 @@ import warp as wp
 
 from .. import geometry
 from ..loading.config import MAX_PER_WORLD, ConfigError
-from . import lattice, shapes
+from . import lattice, selfcontact, shapes
 
 NCON = 7  # constraints per tet: 3 stretch, 3 shear, 1 volume
 
@@ -352,6 +352,7 @@ class SpongeState:
   dx: the displacement from x_prev that a substep's predict and solve move, m; x_lo: the part of
   the last substep's that float32 x could not hold (the position is x + x_lo, |x_lo| <= half the
   last place of x), m.
+  surfaces: the surface spheres' BVH and pushes (`selfcontact.SelfContact`).
   """
 
   def __init__(self, model: SpongeModel, nworld: int, device):
@@ -374,6 +375,7 @@ class SpongeState:
     mo.angular = wp.zeros((nworld, ns), dtype=wp.vec3, device=device)
     mo.second = wp.zeros((nworld, ns), dtype=wp.mat33, device=device)
     self.moments = mo
+    self.surfaces = selfcontact.SelfContact(model, self, device)
 
 
 def set_inv_mass(model: SpongeModel, state: SpongeState):

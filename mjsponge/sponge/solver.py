@@ -2,7 +2,8 @@
 
 A substep, in order (`mjsponge.stepper` puts the pore coupling's passes around it):
   predict          x_prev = x; free nodes move under gravity, pinned ones with their geom;
-  solve            `iterations` times: the 24 colour passes, then the rigid contacts;
+  solve            `iterations` times: the 24 colour passes, the rigid contacts, then the
+                   sponges' surfaces pushed out of each other (`selfcontact`);
   update_velocity  x = x_prev + dx, v from dx, NaN check, the damping's moments;
   damp             velocities relax towards the sponge's rigid motion (when damped).
 The predict and the solve move the displacement dx from x_prev, not x: in float32 a substep's
@@ -19,7 +20,7 @@ import warp as wp
 
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, collider_point_velocity, collider_sdf
 from ..types import Health
-from . import lattice
+from . import lattice, selfcontact
 
 from .model import NCON, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
 
@@ -341,20 +342,24 @@ def solve_fused(
   margin: float,
   iterations: int,
   color_start: wp.array(dtype=int),  # (NCOLOR + 1,)
+  surf: selfcontact.SurfaceNodes,
+  rest: wp.array(dtype=wp.vec3),  # (nnode,) load positions
   dt: float,
   nlane: int,  # threads per block, one block per world
   # State in:
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
+  bvh: wp.uint64,  # the surface spheres' (`selfcontact.SelfContact`)
   # State in/out:
   dx: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  push: wp.array(dtype=wp.vec3),  # (nworld * nsurf,) scratch
 ):
-  """All iterations of the solve in one launch: a block per world sweeps the colours (and the
-  contacts) in turn, waiting at a block barrier between them. The same arithmetic as the colour
-  launches of `solve`, in the same order for each tet and node."""
+  """All iterations of the solve in one launch: a block per world sweeps the colours (then the
+  contacts and the surfaces' pushes) in turn, waiting at a block barrier between them. The same
+  arithmetic as the colour launches of `solve`, in the same order for each tet and node."""
   worldid, lane = wp.tid()
   for _it in range(iterations):
     for c in range(NCOLOR_K):
@@ -369,6 +374,19 @@ def solve_fused(
         _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
         k += nlane
       _block_sync()
+    nsurf = surf.node.shape[0]
+    s = lane
+    while s < nsurf:
+      push[worldid * nsurf + s] = selfcontact.push_node(surf, nodes.sponge, nodes.friction, rest, nnode, bvh, worldid, s, inv_mass,
+                                                        x_prev, dx)
+      s += nlane
+    _block_sync()
+    s = lane
+    while s < nsurf:
+      i = worldid * nnode + surf.node[s]
+      dx[i] = dx[i] + push[worldid * nsurf + s]
+      s += nlane
+    _block_sync()
 
 
 @wp.kernel
@@ -498,14 +516,18 @@ def use_fused(model: SpongeModel, device, nworld: int = 1) -> bool:
 
 def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
   """`iterations` sweeps of the 24 conflict-free colour passes and the rigid contacts: one
-  launch per colour and sweep, or (`use_fused`) all of them in one launch."""
+  launch per colour and sweep, or (`use_fused`) all of them in one launch; then the sponges'
+  surfaces pushed out of each other (`selfcontact`)."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
+  state.surfaces.refit(state)
   if use_fused(model, dev, nw):
     nlane = FUSED_BLOCK if dev.is_cuda else 1
+    sc = state.surfaces
     wp.launch_tiled(
       solve_fused, dim=[nw], block_dim=nlane,
       inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, model.iterations, model.color_start_d,
-              dt, nlane, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam, body_impulse],
+              sc.surf, model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.bvh.id, state.dx, state.lam,
+              body_impulse, sc.corr],
       device=dev,
     )
     return
@@ -526,6 +548,7 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
                 body_impulse],
         device=dev,
       )
+    state.surfaces.push(model, state)
 
 
 def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):

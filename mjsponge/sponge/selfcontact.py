@@ -1,0 +1,191 @@
+"""The sponges' surfaces against each other and against themselves (docs/physics.md, "Sponge
+against sponge").
+
+Every surface node carries a sphere of `RADIUS` spacings; two spheres that overlap push their
+nodes apart along the line between them, each by its share of inverse mass, with the sponges'
+friction on the relative slide of the substep. The lattice's surface nodes lie at most 0.71
+spacings apart (the face centres of the body-centred lattice), and a surface triangle's
+circumradius is half a spacing, so spheres of 0.3 spacings (0.6 between two centres) close every
+gap: a node cannot pass through a face between its corners, and two edges or corners that meet
+(the arms of a U folding onto each other, the two ends of a wrung sponge) meet node to node. A
+pair of the same sponge closer than `REST_APART` spacings at rest is its own neighbourhood and never
+in contact, so a sponge does not push its own surface apart; it takes a 60% compression of the
+surface for a pair that far apart at rest to touch.
+
+The pairs come from one BVH over the spheres of every world (a group per world), refitted once
+per solve at the predicted positions, its boxes grown by `REACH` spacings to cover the solve's
+corrections within the substep. Corrections are averaged over a node's contacts (Jacobi), then
+applied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+RADIUS = 0.3  # spacings: the sphere of a surface node
+REST_APART = 1.5  # spacings: pairs of one sponge closer at rest never touch
+REACH = 0.3  # spacings a node may move within a solve and still find its contacts
+
+
+@wp.struct
+class SurfaceNodes:
+  """The surface nodes of every sponge, shared by the worlds."""
+
+  node: wp.array(dtype=int)  # (nsurf,) node ids within a world
+  radius: wp.array(dtype=float)  # (nsurf,) sphere radius, m
+  reach: wp.array(dtype=float)  # (nsurf,) BVH box growth, m
+  apart: wp.array(dtype=float)  # (nsurf,) rest distance below which a pair of one sponge is skipped, m
+
+
+@wp.kernel
+def node_bounds(
+  surf: SurfaceNodes,
+  nnode: int,
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
+  lowers_out: wp.array(dtype=wp.vec3),
+  uppers_out: wp.array(dtype=wp.vec3),
+):
+  worldid, s = wp.tid()
+  nsurf = surf.node.shape[0]
+  i = worldid * nnode + surf.node[s]
+  g = wp.vec3(surf.radius[s] + surf.reach[s])
+  p = x_prev[i] + dx[i]
+  lowers_out[worldid * nsurf + s] = p - g
+  uppers_out[worldid * nsurf + s] = p + g
+
+
+@wp.func
+def push_node(
+  surf: SurfaceNodes,
+  sponge: wp.array(dtype=int),  # (nnode,) sponge of each node
+  friction: wp.array2d(dtype=float),  # (1 or nworld, nnode)
+  rest: wp.array(dtype=wp.vec3),  # (nnode,) load positions
+  nnode: int,
+  bvh: wp.uint64,
+  worldid: int,
+  s: int,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
+):
+  """Surface node s's push out of the spheres it overlaps, averaged over them."""
+  nsurf = surf.node.shape[0]
+  k = surf.node[s]
+  i = worldid * nnode + k
+  corr = wp.vec3(0.0)
+  wi = inv_mass[i]
+  if wi == 0.0:
+    return corr
+  p = x_prev[i] + dx[i]
+  ri = surf.radius[s]
+  fw = worldid % friction.shape[0]
+  mu_i = friction[fw, k]
+  count = float(0.0)
+  q = wp.bvh_query_aabb(bvh, p - wp.vec3(ri), p + wp.vec3(ri), wp.bvh_get_group_root(bvh, worldid))
+  item = int(0)
+  while wp.bvh_query_next(q, item):
+    t = item - worldid * nsurf
+    if t == s:
+      continue
+    kj = surf.node[t]
+    if sponge[kj] == sponge[k] and wp.length(rest[k] - rest[kj]) < wp.max(surf.apart[s], surf.apart[t]):
+      continue
+    j = worldid * nnode + kj
+    r = p - (x_prev[j] + dx[j])
+    d = wp.length(r)
+    reach = ri + surf.radius[t]
+    if d >= reach or d <= 0.0:
+      continue
+    wj = inv_mass[j]
+    share = wi / (wi + wj)
+    n = r / d
+    pen = reach - d
+    c = n * (share * pen)
+    # friction: the pair's slide within the substep, held up to mu times the push (Coulomb)
+    slide = dx[i] - dx[j]
+    slide = slide - n * wp.dot(slide, n)
+    ls = wp.length(slide)
+    if ls > 0.0:
+      mu = wp.max(mu_i, friction[fw, kj])
+      c = c - slide * (share * wp.min(1.0, mu * pen / ls))
+    corr = corr + c
+    count += 1.0
+  if count > 1.0:
+    corr = corr / count
+  return corr
+
+
+@wp.kernel
+def push_apart(
+  surf: SurfaceNodes,
+  sponge: wp.array(dtype=int),
+  friction: wp.array2d(dtype=float),
+  rest: wp.array(dtype=wp.vec3),
+  nnode: int,
+  bvh: wp.uint64,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
+  corr_out: wp.array(dtype=wp.vec3),  # (nworld * nsurf,)
+):
+  worldid, s = wp.tid()
+  corr_out[worldid * surf.node.shape[0] + s] = push_node(surf, sponge, friction, rest, nnode, bvh, worldid, s, inv_mass, x_prev, dx)
+
+
+@wp.kernel
+def apply_push(surf: SurfaceNodes, nnode: int, corr: wp.array(dtype=wp.vec3), dx: wp.array(dtype=wp.vec3)):
+  worldid, s = wp.tid()
+  nsurf = surf.node.shape[0]
+  i = worldid * nnode + surf.node[s]
+  dx[i] = dx[i] + corr[worldid * nsurf + s]
+
+
+class SelfContact:
+  """The spheres, BVH and buffers of one simulation's sponge surfaces over `nworld` worlds.
+
+  lowers, uppers: (nworld * nsurf,) the spheres' boxes; corr: (nworld * nsurf,) the pushes, m.
+  """
+
+  def __init__(self, model, state, device):
+    nworld = state.nworld
+    node, radius, reach, apart = [], [], [], []
+    for b in model.blocks:
+      sn = b.lattice.surface_nodes + b.start
+      h = b.lattice.spacing
+      node.append(sn)
+      radius.append(np.full(len(sn), RADIUS * h))
+      reach.append(np.full(len(sn), REACH * h))
+      apart.append(np.full(len(sn), REST_APART * h))
+    s = SurfaceNodes()
+    f32 = lambda a: wp.array(np.concatenate(a).astype(np.float32), dtype=float, device=device)
+    s.node = wp.array(np.concatenate(node).astype(np.int32), dtype=int, device=device)
+    s.radius, s.reach, s.apart = f32(radius), f32(reach), f32(apart)
+    self.surf, self.nsurf, self.nnode = s, s.node.shape[0], model.nnode
+    n = nworld * self.nsurf
+    self.lowers = wp.zeros(n, dtype=wp.vec3, device=device)
+    self.uppers = wp.zeros(n, dtype=wp.vec3, device=device)
+    self.corr = wp.zeros(n, dtype=wp.vec3, device=device)
+    groups = wp.array(np.repeat(np.arange(nworld, dtype=np.int32), self.nsurf), dtype=wp.int32, device=device)
+    self._bounds(state, state.x, wp.zeros_like(state.x))
+    # built once at the load positions; each solve refits it, with no allocation in the step
+    self.bvh = wp.Bvh(self.lowers, self.uppers, groups=groups)
+
+  def _bounds(self, state, x_prev, dx):
+    wp.launch(node_bounds, dim=(state.nworld, self.nsurf), inputs=[self.surf, self.nnode, x_prev, dx],
+              outputs=[self.lowers, self.uppers], device=x_prev.device)
+
+  def refit(self, state):
+    """The BVH at the solve's predicted positions."""
+    self._bounds(state, state.x_prev, state.dx)
+    self.bvh.refit()
+
+  def push(self, model, state):
+    """One Jacobi pass: every surface node pushed out of the spheres it overlaps."""
+    dev = state.x.device
+    wp.launch(push_apart, dim=(state.nworld, self.nsurf),
+              inputs=[self.surf, model.nodes.sponge, model.nodes.friction, model.rest_d, self.nnode, self.bvh.id, state.inv_mass,
+                      state.x_prev, state.dx],
+              outputs=[self.corr], device=dev)
+    wp.launch(apply_push, dim=(state.nworld, self.nsurf), inputs=[self.surf, self.nnode, self.corr], outputs=[state.dx], device=dev)
