@@ -1,11 +1,15 @@
 """Sponges against each other and against themselves (docs/physics.md, "Sponge against sponge")."""
 
+import re
+from pathlib import Path
+
 import numpy as np
-import pytest
 
 import mjsponge
 from mjsponge import geometry
 from mjsponge.sponge import selfcontact
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
 
 STACK = """<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
 <option timestep="0.002"/>
@@ -138,3 +142,48 @@ def test_u_squeezed_shut_does_not_pass_through_itself():
   # the arms were pressed into contact (the slot closed) and kept a contact shell apart
   assert x[left, 0].max() > -0.01 and x[right, 0].min() < 0.01
   assert closest >= 2 * selfcontact.RADIUS * h * 0.9, f"closest approach {closest * 1e3} mm"
+
+
+def test_a_sponge_wrung_half_a_turn_keeps_its_tets_and_its_surface():
+  """models/wring.xml, dry: the grips turn 90 degrees each way (180 between them). No tet turns
+  inside out and no surface node ends inside the sponge's own surface. (At half a turn this
+  sponge's surfaces stay a shell apart, so the spheres do not act here; a wrung sponge whose
+  tets invert or whose surface folds through itself fails.)"""
+  xml = (MODELS / "wring.xml").read_text()
+  xml = re.sub(r'<body name="water".*?</body>', "", xml, flags=re.S)
+  xml = xml.replace('<plugin plugin="mjsponge.fluid"/>', "").replace('<config key="saturation" value="1"/>', "")
+  sim = mjsponge.load(xml, device="cpu")
+  sponge = sim.sponges["sponge"]
+  lat = sponge.block.lattice
+  c = sim.data.ctrl.numpy()
+  c[0] = [np.pi / 2, -np.pi / 2]
+  sim.data.ctrl.assign(c)
+  for _ in range(5):  # 0.5 s, checked every 0.1 s
+    sim.step(50)
+    x = sponge.positions()[0]
+    assert inverted_tets(lat, x) == 0, f"at {sim.time:.2f} s"
+    assert surface_nodes_inside(lat, x) == 0, f"at {sim.time:.2f} s"
+  q = sim.data.qpos.numpy()[0]
+  assert np.degrees(q[0] - q[1]) >= 170.0, np.degrees(q[0] - q[1])
+
+
+def test_worlds_do_not_touch_each_other():
+  """Two worlds of the stacked scene. In the second, the lower sponge is moved 10 cm aside and
+  the upper one 1.5 cm down, into the place of the first world's lower sponge: it falls freely
+  (every node moved alike) and the first world steps as it does alone."""
+  one = mjsponge.load(STACK, device="cpu")
+  two = mjsponge.load(STACK, nworld=2, device="cpu")
+  ss = two.sponge_state
+  x = ss.x.numpy().reshape(2, -1, 3)
+  bottom, top = (two.sponges[n].block for n in ("bottom", "top"))
+  x[1, bottom.start : bottom.stop, 0] += 0.1
+  x[1, top.start : top.stop, 2] -= 0.015
+  ss.x.assign(x.reshape(-1, 3))
+  top0 = x[1, top.start : top.stop].copy()
+  one.step(10)
+  two.step(10)
+  np.testing.assert_array_equal(two.sponges["top"].positions()[0], one.sponges["top"].positions()[0])
+  np.testing.assert_array_equal(two.sponges["bottom"].positions()[0], one.sponges["bottom"].positions()[0])
+  moved = two.sponges["top"].positions()[1] - top0
+  assert moved[:, 2].mean() < -1e-4  # it fell
+  assert np.abs(moved - moved.mean(0)).max() < 1e-6, np.abs(moved - moved.mean(0)).max()
