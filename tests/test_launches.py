@@ -2,7 +2,8 @@
 
 Timings need a GPU (benchmarks/); the structure that sets them does not: a step must allocate
 nothing (it is replayed as one CUDA graph), and the fused sponge solve must replace the colour
-launches (24 per iteration and one contact pass) by one launch per substep.
+launches (24 per iteration, the contact pass and the surfaces' push and apply) by one launch per
+solve (beside the surfaces' BVH refit, which both paths share).
 """
 
 import contextlib

@@ -114,9 +114,9 @@ def test_stacked_sponges_rest_on_each_other():
 
 
 def test_u_squeezed_shut_does_not_pass_through_itself():
-  """The plates move in at 5 cm/s, 1.5 cm each: the slot (2 cm) closes at 1 cm and the arms are
-  pressed against each other for the rest (without self-contact they pass through each other
-  from 0.5 cm on)."""
+  """The plates move in at 5 cm/s, 1.5 cm each (they start 2 mm from the U): the slot (2 cm)
+  closes and the arms are pressed against each other for the rest (without the spheres they
+  pass through each other by 0.8 cm of travel)."""
   sim = mjsponge.load(_u_scene(), device="cpu")
   sponge = sim.sponges["u"]
   lat = sponge.block.lattice
@@ -139,9 +139,8 @@ def test_u_squeezed_shut_does_not_pass_through_itself():
     d = np.linalg.norm(x[left][:, None] - x[right][None], axis=2).min()
     closest = min(closest, d)
   x = sponge.positions()[0]
-  # the arms were pressed into contact (the slot closed) and kept a contact shell apart
-  assert x[left, 0].max() > -0.01 and x[right, 0].min() < 0.01
-  assert closest >= 2 * selfcontact.RADIUS * h * 0.9, f"closest approach {closest * 1e3} mm"
+  # the arms came into contact (the slot closed to the shell) and were kept a shell apart
+  assert 2 * selfcontact.RADIUS * h * 0.9 <= closest <= 2 * selfcontact.RADIUS * h * 1.1, f"closest approach {closest * 1e3} mm"
 
 
 def test_a_sponge_wrung_half_a_turn_keeps_its_tets_and_its_surface():

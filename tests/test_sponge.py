@@ -654,6 +654,22 @@ def test_fused_solve_matches_the_colour_launches():
   np.testing.assert_array_equal(launches.body_wrench(), fused.body_wrench())
 
 
+def test_fused_solve_matches_the_colour_launches_with_sponges_in_contact():
+  # the surfaces' pushes (`selfcontact`) run inside the fused launch and as two launches per
+  # iteration on the colour path: the same pushes, bit for bit on the CPU
+  from test_selfcontact import STACK
+
+  launches, fused = (mjsponge.load(STACK, nworld=2, device="cpu") for _ in range(2))
+  fused.sponge_model.fused_solve = True
+  launches.sponge_model.fused_solve = False
+  for sim in (launches, fused):
+    sim.step(100)
+  gap = launches.sponges["top"].positions()[0][:, 2].min() - launches.sponges["bottom"].positions()[0][:, 2].max()
+  assert 0.0 < gap < 0.004, gap  # come down from 4.9 mm onto the spheres (without them it falls in)
+  for name in ("top", "bottom"):
+    np.testing.assert_array_equal(launches.sponges[name].positions(), fused.sponges[name].positions())
+
+
 BAD_START = """
 <mujoco><extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
   <worldbody>

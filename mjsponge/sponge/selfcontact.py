@@ -3,19 +3,21 @@ against sponge").
 
 Every surface node carries a sphere of `RADIUS` spacings; two spheres that overlap push their
 nodes apart along the line between them, each by its share of inverse mass, with the sponges'
-friction on the relative slide of the substep. The lattice's surface nodes lie at most 0.71
-spacings apart (the face centres of the body-centred lattice), and a surface triangle's
-circumradius is half a spacing, so spheres of 0.3 spacings (0.6 between two centres) close every
-gap: a node cannot pass through a face between its corners, and two edges or corners that meet
-(the arms of a U folding onto each other, the two ends of a wrung sponge) meet node to node. A
-pair of the same sponge closer than `REST_APART` spacings at rest is its own neighbourhood and never
+friction on the relative slide of the substep. On a box's faces a surface node's nearest
+neighbours lie 0.71 spacings away (the face centres of the body-centred lattice) and a surface
+triangle's circumradius is half a spacing, so with spheres of 0.3 spacings (0.6 between two
+centres) a node cannot pass through such a face between its corners, and corners that meet (the
+arms of a U folding onto each other) meet node to node, which a node-against-triangle test
+misses. (Not every gap is closed: two edges a spacing long crossing at their midpoints have
+their ends 0.71 spacings apart.) A pair of the same sponge closer than `REST_APART` spacings at rest is its own neighbourhood and never
 in contact, so a sponge does not push its own surface apart; it takes a 60% compression of the
 surface for a pair that far apart at rest to touch.
 
 The pairs come from one BVH over the spheres of every world (a group per world), refitted once
 per solve at the predicted positions, its boxes grown by `REACH` spacings to cover the solve's
-corrections within the substep. Corrections are averaged over a node's contacts (Jacobi), then
-applied.
+corrections within the substep (a node moved further is missed by the others' queries).
+Corrections are averaged over a node's contacts (Jacobi), then applied: per node, so the two
+nodes of a pair with different numbers of contacts do not push equally.
 """
 
 from __future__ import annotations
@@ -95,13 +97,13 @@ def push_node(
     j = worldid * nnode + kj
     r = p - (x_prev[j] + dx[j])
     d = wp.length(r)
-    reach = ri + surf.radius[t]
-    if d >= reach or d <= 0.0:
+    contact = ri + surf.radius[t]
+    if d >= contact or d <= 0.0:
       continue
     wj = inv_mass[j]
     share = wi / (wi + wj)
     n = r / d
-    pen = reach - d
+    pen = contact - d
     c = n * (share * pen)
     # friction: the pair's slide within the substep, held up to mu times the push (Coulomb)
     slide = dx[i] - dx[j]

@@ -374,6 +374,8 @@ def solve_fused(
         _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
         k += nlane
       _block_sync()
+    # every push is computed from the same positions before any is applied: a pair's two nodes
+    # see the same overlap, and no lane reads a dx that another lane is writing
     nsurf = surf.node.shape[0]
     s = lane
     while s < nsurf:
@@ -515,9 +517,9 @@ def use_fused(model: SpongeModel, device, nworld: int = 1) -> bool:
 
 
 def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
-  """`iterations` sweeps of the 24 conflict-free colour passes and the rigid contacts: one
-  launch per colour and sweep, or (`use_fused`) all of them in one launch; then the sponges'
-  surfaces pushed out of each other (`selfcontact`)."""
+  """`iterations` sweeps of the 24 conflict-free colour passes, the rigid contacts and the
+  sponges' surfaces pushed out of each other (`selfcontact`): launches per colour and sweep, or
+  (`use_fused`) all of them in one launch."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
   state.surfaces.refit(state)
   if use_fused(model, dev, nw):
