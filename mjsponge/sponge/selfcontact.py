@@ -9,9 +9,9 @@ triangle's circumradius is half a spacing, so with spheres of 0.3 spacings (0.6 
 centres) a node cannot pass through such a face between its corners, and corners that meet (the
 arms of a U folding onto each other) meet node to node, which a node-against-triangle test
 misses. (Not every gap is closed: two edges a spacing long crossing at their midpoints have
-their ends 0.71 spacings apart.) A pair of the same sponge closer than `REST_APART` spacings at rest is its own neighbourhood and never
-in contact, so a sponge does not push its own surface apart; it takes a 60% compression of the
-surface for a pair that far apart at rest to touch.
+their ends 0.71 spacings apart.) A pair of the same sponge closer than `REST_APART` spacings at
+rest is its own neighbourhood and never in contact, so a sponge does not push its own surface
+apart; it takes a 60% compression of the surface for a pair that far apart at rest to touch.
 
 The pairs come from one BVH over the spheres of every world (a group per world), refitted once
 per solve at the predicted positions, its boxes grown by `REACH` spacings to cover the solve's
