@@ -129,7 +129,9 @@ class Simulation:
       self._check_sponge_memory(sponge_specs[0].body)
       self.sponge_state = sponge_model.SpongeState(self.sponge_model, nworld, device)
       if water_specs:
-        water_specs = water_specs + pores_mod.pore_water_specs(self.sponge_model, water_specs[0], device)
+        dxw = water_specs[0].config["spacing"]
+        clearance = lambda p: geometry.points_clearance(self.colliders, mjd, p, dxw, device)  # noqa: E731
+        water_specs = water_specs + pores_mod.pore_water_specs(self.sponge_model, water_specs[0], device, clearance)
     if water_specs:
       self._build_water(mjm, mjd, water_specs)
     if self.sponge_model is not None:

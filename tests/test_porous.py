@@ -115,6 +115,26 @@ def test_saturation_is_known_at_load_and_after_reset():
   np.testing.assert_allclose(sim.sponges["wet"].saturation(), wet0, atol=1e-6)
 
 
+def test_pore_water_fills_the_free_pore_space():
+  """A full sponge starts with porosity x volume of water, and one half inside the jaws of its
+  holder with that of its free half only: the jaws' half holds solid, not water. Measured: 180 and
+  90 particles of 1 cm water for 194.4 and 97.2 (the nearest even grid; 6 x 6 x 6 would be 216);
+  before the target left out the jaws, the held sponge got 72 (its grid was chosen for the whole
+  sponge, then the jaws' particles removed)."""
+  holder = '<body name="holder" pos="-0.17 0 0.2"><geom name="holder" type="box" size="0.03 0.05 0.05"/></body>'
+  xml = wet(bodies=sponge_body("free", "0 0 0.0301", "0.03 0.03 0.03", saturation=1)
+                   + holder + sponge_body("held", "-0.14 0 0.2", "0.03 0.03 0.03", saturation=1, pin="holder"),
+            water_pos="0.15 0 0.005", name="pore_fill")
+  sim = mjsponge.load(xml, device="cpu")
+  dx = 0.01
+  free_pores = 0.9 * 0.06**3 / dx**3  # the default porosity x the cube, in particles
+  free, held = sim.fluids["free:pores"], sim.fluids["held:pores"]
+  assert abs(free.count / free_pores - 1) < 0.1, f"{free.count} particles for {free_pores:.1f} of pore space"
+  assert abs(held.count / (0.5 * free_pores) - 1) < 0.1, f"{held.count} particles for {0.5 * free_pores:.1f} of free pore space"
+  # none starts in the jaws or on their face (x < -0.14)
+  assert held.positions()[0][:, 0].min() > -0.14 + 0.25 * dx
+
+
 def _rise(sim) -> float:
   """Height of the wet zone in the column's core above the pool's surface, m."""
   x = sim.fluids["water"].positions()[0]
@@ -450,9 +470,9 @@ def test_dam_break_carries_the_sponge_downstream():
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
   "a 180 degree wring of models/wring.xml takes 2.5% of the sponge's volume (a full turn 10%); its pore "
-  "water (450 particles on the even grid, 350 once those inside the grips are removed, for the free part's "
-  "338 g of pores) drips from the start (no retention at saturation 1), and a second world held still lost "
-  "the same water by dripping (measured with the earlier 325-particle fill: 260 g held, 264 g twisted at "
+  "water (325 particles for the free part's 337 g of pores, the nearest whole layer of 25) drips from the "
+  "start (no retention at saturation 1), and a second world held still lost the same water by dripping "
+  "(measured with an earlier fill of 325 particles: 260 g held, 264 g twisted at "
   "1.2 s; in zero gravity both kept all 325 g). The 20% asked cannot tell wringing from drip; the test needs "
   "the held world as its control (NOTES.md). The 27% it measured on the trimmed lattice was that drip"))
 def test_wringing_releases_water():

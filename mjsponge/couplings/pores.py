@@ -416,11 +416,19 @@ def pore_give_back(
 # -- loading ------------------------------------------------------------------------------------
 
 
-def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, saturation: float, spacing: float, device):
+FREE_SAMPLES = 1 << 16  # the free fraction's standard error is under 0.2% of the shape
+
+
+def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, saturation: float, spacing: float, device,
+               clearance=None):
   """Particles (m, world frame) that fill a sponge's pores to `saturation` at rest.
 
   Water in pores has the density porosity * saturation * rho0, so the particles of mass
-  rho0 spacing^3 number porosity * saturation * V / spacing^3 for the shape's volume V. They sit
+  rho0 spacing^3 number porosity * saturation * V / spacing^3 for the shape's free volume V: the
+  volume inside its surface less what solid geoms take of it (a gripper's jaws closed into the
+  sponge), measured by sampling. `clearance(points)` gives the
+  distance from each point to the nearest solid (None: no solids); a particle is placed only where
+  it is over `water.model.START_CLEARANCE` spacings, as the water's own blocks are. They sit
   on a grid that fills the bounding box exactly, of pitch near spacing / (porosity
   saturation)^(1/3); of the grids with whole counts per axis near that pitch and near-cubic cells,
   the one whose points inside the shape come nearest that number is taken (so a small sponge at a
@@ -429,10 +437,19 @@ def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, sat
   sponges of the shipped scenes: a 3 cm side at pitch 1.036 cm rounds to 3 cells of 1 cm.)
   """
   volume = abs(float(enclosed_volume(surface_verts[None], tris)[0]))
-  target = porosity * saturation * volume / spacing**3
-  pitch = spacing / (porosity * saturation) ** (1.0 / 3.0)
   lo, hi = surface_verts.min(0), surface_verts.max(0)
   ext = np.maximum(hi - lo, 1e-12)
+  if clearance is not None:
+    # the solids' share of the shape, from FREE_SAMPLES random points (seeded): a grid samples a
+    # jaw's face to half a cell, which the particles' grid is too coarse for (models/wring.xml's
+    # free part, 75% of the shape, started 4% over-full when the target counted the whole shape;
+    # a grid of a third of the water's spacing read 76.7%)
+    probe = lo + ext * np.random.default_rng(0).random((FREE_SAMPLES, 3))
+    probe = probe[points_inside(surface_verts, tris, probe, device)]
+    if len(probe):
+      volume *= float(np.mean(clearance(probe) > 0.0))
+  target = porosity * saturation * volume / spacing**3
+  pitch = spacing / (porosity * saturation) ** (1.0 / 3.0)
   n0 = np.round(ext / pitch).astype(int)
   per_axis = [sorted({max(1, int(n0[a]) + d) for d in (-2, -1, 0, 1, 2)}) for a in range(3)]
   share = volume / float(np.prod(ext))  # of the box's grid points, the share inside the shape
@@ -453,25 +470,32 @@ def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, sat
   best = None
   # the few nearest by the expected count; the points inside decide between them
   for _, counts in sorted(cands)[:6]:
-    step = ext / np.asarray(counts)  # cell centres of a grid that fills the bounding box exactly
-    axes = [lo[a] + step[a] * (np.arange(counts[a]) + 0.5) for a in range(3)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    grid = _box_grid(lo, ext, np.asarray(counts))
     pts = grid[points_inside(surface_verts, tris, grid, device)]
+    if clearance is not None and len(pts):
+      pts = pts[clearance(pts) > water_model.START_CLEARANCE * spacing]
     if best is None or abs(len(pts) - target) < abs(len(best) - target):
       best = pts
   return best
 
 
-def pore_water_specs(sponges: SpongeModel, water: WaterSpec, device) -> list:
+def _box_grid(lo: np.ndarray, ext: np.ndarray, counts: np.ndarray) -> np.ndarray:
+  """The cell centres of a grid of `counts` cells that fills the box [lo, lo + ext] exactly."""
+  step = ext / counts
+  axes = [lo[a] + step[a] * (np.arange(counts[a]) + 0.5) for a in range(3)]
+  return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def pore_water_specs(sponges: SpongeModel, water: WaterSpec, device, clearance=None) -> list:
   """Fluid blocks '<sponge>:pores' of the particles that start a wet sponge's pores full; they
-  take the material of the scene's first water block."""
+  take the material of the scene's first water block. `clearance`: as `pore_water`'s."""
   out = []
   for b in sponges.blocks:
     sat = b.config["saturation"]
     if sat <= 0:
       continue
     verts = sponges.rest[b.start : b.stop]
-    pts = pore_water(verts, b.lattice.surface, b.config["porosity"], sat, water.config["spacing"], device)
+    pts = pore_water(verts, b.lattice.surface, b.config["porosity"], sat, water.config["spacing"], device, clearance)
     out.append(WaterSpec(f"{b.name}:pores", -1, dict(water.config), None, None, pts))
   return out
 

@@ -150,6 +150,11 @@ def substep_bounds(model: FluidModel, gmag: float) -> dict:
   return bounds
 
 
+# spacings: a particle of a block (or of a sponge's pores) starts only where it is farther than this
+# from every solid, so a body placed in the water takes the particles it would hold inside it
+START_CLEARANCE = 0.25
+
+
 def box_particles(size: np.ndarray, dx: float, xmat: np.ndarray, xpos: np.ndarray, up) -> np.ndarray:
   """(n, 3) world positions of a box block's particles (`loading.blocks.fluid_lattice`)."""
   counts, pitch, shift = fluid_lattice(size, dx, xmat, up)
@@ -165,7 +170,7 @@ def _deepest_geom(colliders, mjm, mjd, points, dx, device) -> str:
   counts = []
   for c in range(colliders.ncollider):
     one = geometry.ColliderSet(1, geometry.build_colliders_subset(colliders, [c], device), [], colliders.geom_ids[[c]])
-    counts.append(int((geometry.points_clearance(one, mjd, points, dx, device) <= 0.25 * dx).sum()))
+    counts.append(int((geometry.points_clearance(one, mjd, points, dx, device) <= START_CLEARANCE * dx).sum()))
   g = int(colliders.geom_ids[int(np.argmax(counts))])
   return f"'{mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_GEOM, g) or f'#{g}'}'"
 
@@ -202,7 +207,7 @@ def build_model(specs: list, mjm, mjd, colliders, domain, device, source: str, k
       ratio = (1.0 + rho0 * gmag * depth / stiffness) ** (1.0 / 7.0)
       world = world + np.outer(depth * (1.0 - 1.0 / ratio), up)
     # particles that would start inside a solid are not created (a body placed in the water)
-    keep = geometry.points_clearance(colliders, mjd, world, dx, device) > 0.25 * dx
+    keep = geometry.points_clearance(colliders, mjd, world, dx, device) > START_CLEARANCE * dx
     if s.points is None and len(world) and keep.mean() < 0.5:
       raise ConfigError(
         source, s.body, "size",

@@ -9,7 +9,8 @@ later that day, when the sponges in wet scenes began to solve several times per 
 and again when the implicit drag began to be exchanged solve by solve (the only scene with
 several solves); on 2026-12-18 (sixth session) for every sponge scene when the volume term became
 ln J (stiffer far from rest) and a sponge's pore water began to be counted from porosity x
-saturation x volume (it had been 1 / porosity of that in the wet scenes).
+saturation x volume (it had been 1 / porosity of that in the wet scenes); wring alone on
+2026-12-21, when that volume began to leave out what solid geoms take of the sponge (its grips).
 `tests/test_golden.py` compares the current code
 with them. Record again (and say why in the commit) when a change of the physics is meant to
 move them.
