@@ -4,6 +4,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import mjsponge
 from mjsponge import geometry
@@ -186,3 +187,76 @@ def test_worlds_do_not_touch_each_other():
   moved = two.sponges["top"].positions()[1] - top0
   assert moved[:, 2].mean() < -1e-4  # it fell
   assert np.abs(moved - moved.mean(0)).max() < 1e-6, np.abs(moved - moved.mean(0)).max()
+
+
+PRESS = """<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+<option timestep="0.002"/>
+<worldbody><geom name="floor" type="plane" size="1 1 0.1"/>
+<body name="plate" mocap="true" pos="0 0 0.05"><geom type="box" size="0.05 0.05 0.005"/></body>
+<body name="cube" pos="0 0 0.0201"><plugin plugin="mjsponge.sponge"><config key="size" value="0.02 0.02 0.02"/>
+  <config key="spacing" value="0.01"/><config key="damping" value="5"/><config key="friction" value="1"/></plugin></body>
+</worldbody></mujoco>"""
+
+
+def _pressed(steps):
+  """The 4 cm cube under the plate (5 mm above it), pressed 40% (1.6 cm) at 8 cm/s and held: (nnode, 3)
+  at the end."""
+  sim = mjsponge.load(PRESS, device="cpu")
+  mp0 = sim.data.mocap_pos.numpy().copy()
+  for k in range(steps):
+    mp = mp0.copy()
+    mp[0, 0, 2] -= min(0.0049 + 0.016, 0.08 * (k + 1) * sim.timestep)
+    sim.data.mocap_pos.assign(mp)
+    sim.step(1)
+  return sim.sponges["cube"].positions()[0]
+
+
+def test_a_pressed_sponge_does_not_push_its_own_surface(monkeypatch):
+  """A cube pressed to 60% of its height, its sides bulging, steps bit for bit as with no spheres
+  at all: the pairs of one sponge that are neighbours at rest (under `REST_APART`) never touch,
+  and those farther apart at rest stay out of reach at this strain. (Measured: with the skip at 1.0
+  spacings instead of 2, the cube's nodes end up to 0.47 mm from where they would be without
+  spheres; at 1.2, bit for bit.)"""
+  steps = 200  # 0.4 s: 0.26 s of pressing, then held
+  x = _pressed(steps)
+  h = 0.01
+  assert np.ptp(x[:, 2]) < 0.025, f"pressed to {np.ptp(x[:, 2]) * 100:.2f} cm"  # 4 cm less 1.6
+  monkeypatch.setattr(selfcontact, "RADIUS", 1e-9)
+  np.testing.assert_array_equal(x, _pressed(steps))
+
+
+BAR = """<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+<option timestep="0.002"/>
+<worldbody><geom name="floor" type="plane" size="1 1 0.1"/>
+<body name="bar" mocap="true" pos="0 0 0.03"><geom type="box" size="0.004 0.03 0.01"/></body>
+<body name="slab" pos="0 0 0.0101"><plugin plugin="mjsponge.sponge"><config key="size" value="0.02 0.02 0.01"/>
+  <config key="spacing" value="0.005"/><config key="damping" value="5"/></plugin></body>
+</worldbody></mujoco>"""
+
+
+@pytest.mark.slow
+def test_a_bar_pressed_deep_into_a_slab_holds_steady():
+  """An 8 mm bar, longer than the slab is wide, pressed 11.4 mm (57%) into a 4 x 4 x 2 cm slab
+  (5 mm lattice) over 0.3 s and held. Under the bar's ends the slab's side faces fold, bringing
+  surface nodes 1.6 spacings apart at rest within the spheres' reach: with `REST_APART` at 1.5
+  spacings they pushed against the crushed tets there and the slab blew apart at 0.3 s
+  (SimulationDiverged); at 2 it steps as it does without spheres. (It still ends with 32 of
+  its 3,584 tets inverted under the bar's edges, whose nodes do not come to rest:
+  docs/physics.md, "tets inverted at the edge of a pad".)"""
+  sim = mjsponge.load(BAR, device="cpu")
+  mp0 = sim.data.mocap_pos.numpy().copy()
+  load = []
+  for k in range(250):
+    mp = mp0.copy()
+    mp[0, 0, 2] -= min(0.0114, 0.0114 * (k + 1) * sim.timestep / 0.3)
+    sim.data.mocap_pos.assign(mp)
+    sim.step(1)
+    if k >= 200:
+      load.append(sim.body_wrench()[0, 1, 2])
+  speed = np.linalg.norm(sim.sponges["slab"].velocities()[0], axis=1)
+  load = np.asarray(load)
+  # the bar holds a steady load (measured 11.86 N, steady to 2 mN over the last 0.1 s) and the
+  # slab's bulk is at rest; the nodes of the inverted tets do not settle (50 over 1 cm/s, up to
+  # 0.31 m/s), with the spheres or without
+  assert load.mean() > 5.0 and np.ptp(load) < 0.01 * load.mean(), (load.mean(), np.ptp(load))
+  assert np.median(speed) < 1e-3, np.median(speed)

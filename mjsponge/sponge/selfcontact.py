@@ -11,7 +11,7 @@ arms of a U folding onto each other) meet node to node, which a node-against-tri
 misses. (Not every gap is closed: two edges a spacing long crossing at their midpoints have
 their ends 0.71 spacings apart.) A pair of the same sponge closer than `REST_APART` spacings at
 rest is its own neighbourhood and never in contact, so a sponge does not push its own surface
-apart; it takes a 60% compression of the surface for a pair that far apart at rest to touch.
+apart; it takes a 70% compression of the surface for a pair that far apart at rest to touch.
 
 The pairs come from one BVH over the spheres of every world (a group per world), refitted once
 per solve at the predicted positions, its boxes grown by `REACH` spacings to cover the solve's
@@ -26,7 +26,11 @@ import numpy as np
 import warp as wp
 
 RADIUS = 0.3  # spacings: the sphere of a surface node
-REST_APART = 1.5  # spacings: pairs of one sponge closer at rest never touch
+# spacings: pairs of one sponge closer at rest never touch (their tets keep them apart). At 1.5,
+# an 8 mm bar pressed 57% into a slab folded the slab's sides until nodes 1.6 spacings apart at
+# rest met, and their pushes against the crushed tets there blew the slab apart
+# (tests/test_selfcontact.py::test_a_bar_pressed_deep_into_a_slab_holds_steady)
+REST_APART = 2.0
 REACH = 0.3  # spacings a node may move within a solve and still find its contacts
 
 
