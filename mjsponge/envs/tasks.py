@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from .. import scene
+from ..loading import mjcf
 from . import kernels
 
 ROBOTS = pathlib.Path(__file__).resolve().parents[2] / "models" / "robots"
@@ -78,11 +79,17 @@ class Task:
 # -- scenes -------------------------------------------------------------------------------------
 
 
+def _robot_spec(name: str) -> mujoco.MjSpec:
+  """A robot scene of models/robots, which holds mjsponge plugin elements."""
+  mjcf.ensure_plugin_registered()  # MjSpec refuses plugins it does not know
+  return mujoco.MjSpec.from_file(str(ROBOTS / name))
+
+
 def _gantry(sponge_keys: dict, sponge_pos, pinned: bool) -> mujoco.MjSpec:
   """The gantry of gantry_gripper.xml with its sponge replaced by one of `sponge_keys`; a pinned
   sponge hangs from the hand between the open pads, its top layer held by a small non-colliding
   holder geom (pinned nodes follow it)."""
-  spec = mujoco.MjSpec.from_file(str(ROBOTS / "gantry_gripper.xml"))
+  spec = _robot_spec("gantry_gripper.xml")
   spec.delete(spec.body("sponge"))
   keys = dict(sponge_keys)
   if pinned:
@@ -135,7 +142,7 @@ def build_wring(spacing: float = 0.01, iterations: int = 6) -> mujoco.MjSpec:
   the impact blows the wet sponge apart). The support under the sponge's middle is removed (the
   holders carry it). The env holds the grippers lightly closed (Task.grip_width). The basin's
   water (body "water") is the scene's fluid material: the pore water takes its spacing."""
-  spec = mujoco.MjSpec.from_file(str(ROBOTS / "wring_rig.xml"))
+  spec = _robot_spec("wring_rig.xml")
   spec.delete(spec.body("sponge"))
   spec.delete(spec.actuator("rest"))
   spec.delete(spec.body("rest"))

@@ -24,7 +24,8 @@ class Instance:
   config: dict  # typed, validated values (defaults filled in)
 
 
-def _ensure_plugin_registered():
+def ensure_plugin_registered():
+  """Loads the native plugin library, so that MjSpec parses mjsponge's <plugin> elements."""
   import mjsponge_plugin  # pylint: disable=import-outside-toplevel
 
   try:
@@ -60,7 +61,7 @@ def _body_at_line(text: str, line: int) -> str:
 
 def load_spec(scene):
   """Returns (spec, source name, xml text) for a path, XML text or MjSpec (copied, not changed)."""
-  _ensure_plugin_registered()
+  ensure_plugin_registered()
   if isinstance(scene, mujoco.MjSpec):
     source = f"<MjSpec '{scene.modelname}'>"
     return scene.copy(), source, ""
