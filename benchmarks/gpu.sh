@@ -7,7 +7,7 @@
 # Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
 # compilation on the card.
 # Limits per part in seconds: T_TESTS, T_SPONGE, T_ROBOT, T_RENDER, T_ENVS (200, 150, 150, 150, 240),
-# T_FLUID (200), T_KERNELS (120), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"). At most six files land in $OUT (the device tool brings back eight).
+# T_FLUID (200), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"). At most six files land in $OUT (the device tool brings back eight).
 set -u
 export PYTHONUNBUFFERED=1
 # CUBIN output, so a cache built without a card by benchmarks/aot_cache.py is found (Warp picks PTX
@@ -25,7 +25,7 @@ for part in $parts; do
   echo "== $part $(date +%T)" | tee -a "$log"
   case $part in
     figure3) timeout ${T_FIG3:-400} python benchmarks/figure3.py ${FIG3_ARGS:-} --out "$out/figure3.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
-    kernels) timeout ${T_KERNELS:-120} python benchmarks/kernels.py --out "$out/kernels.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
+    kernels) timeout ${T_KERNELS:-120} python benchmarks/kernels.py ${KERNELS_ARGS:-} --out "$out/kernels.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     ppo) timeout ${T_PPO:-240} python demos/train.py --task mjsponge/${PPO_TASK:-Lift-v0} --num-envs ${PPO_ENVS:-4096} --iterations ${PPO_ITERS:-200} --device cuda --save-every 100000 --out "$out/ppo" 2>&1 | grep -v "^Module" | tail -40 | tee -a "$log" ;;
     sponge) timeout ${T_SPONGE:-150} python benchmarks/sponge.py --solve fused colors --cases 1000x1 10000x1 100000x1 1000x256 1000x4096 --out "$out/sponge.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     envs) timeout ${T_ENVS:-240} python benchmarks/envs.py --tasks Lift-v0 Squeeze-v0 --nworld 1 64 1024 4096 --steps ${ENV_STEPS:-10} --out "$out/envs.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;

@@ -65,7 +65,10 @@ class LaunchBytes:
     key = kernel.key
     # MuJoCo Warp builds kernels inside functions: their module is named for the function
     self.group[key] = _group(getattr(kernel.func, "__module__", None) or kernel.module.name)
-    self.mangled[kernel.get_mangled_name()] = key
+    try:
+      self.mangled[kernel.get_mangled_name()] = key
+    except RuntimeError:  # no hash yet: its timing rows then go by the mangled name
+      pass
     self.launches[key] += 1
     self.bytes[key] += sum(_nbytes(a) for a in list(inputs or ()) + list(outputs or ()))
 
@@ -73,13 +76,17 @@ class LaunchBytes:
     self._orig = (wp.launch, wp.launch_tiled)
     launch_, tiled_ = self._orig
 
+    # recorded after the launch: a kernel that MuJoCo Warp builds inside a function may first get
+    # its module's hash, which its mangled name needs, when it is launched
     def launch(kernel, dim=None, inputs=(), outputs=(), *args, **kwargs):
+      r = launch_(kernel, dim, inputs, outputs, *args, **kwargs)
       self._record(kernel, inputs, outputs)
-      return launch_(kernel, dim, inputs, outputs, *args, **kwargs)
+      return r
 
     def launch_tiled(kernel, dim=None, inputs=(), outputs=(), *args, **kwargs):
+      r = tiled_(kernel, *args, dim=dim, inputs=inputs, outputs=outputs, **kwargs)
       self._record(kernel, inputs, outputs)
-      return tiled_(kernel, *args, dim=dim, inputs=inputs, outputs=outputs, **kwargs)
+      return r
 
     wp.launch, wp.launch_tiled = launch, launch_tiled
     return self
@@ -106,10 +113,12 @@ def copy_bandwidth(device, nbytes=1 << 30) -> float:
   return 2 * nbytes * n / (time.perf_counter() - t) / 1e9
 
 
-def profile(name, device, steps, bandwidth):
+def profile(name, device, steps, bandwidth, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(SCENES[name] or render.paper_scene(), device=device)
+  if solve != "auto":
+    sim.sponge_model.fused_solve = solve == "fused"
   sim.check_every = 10**9
   sim.step(3)  # compile, capture
   wp.synchronize_device(device)
@@ -164,6 +173,8 @@ def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
   ap.add_argument("--steps", type=int, default=5)
+  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "colors"],
+                  help="the sponge solve, each in turn: chosen by the rule (auto), one launch per substep, one per colour")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
@@ -172,11 +183,12 @@ def main():
   bw = copy_bandwidth(device)
   res = {"device": str(device), "device_name": device.name, "copy_GB_per_s": bw, "scenes": []}
   print(f"copy bandwidth {bw:.0f} GB/s", flush=True)
-  for name in args.scenes:
-    r = profile(name, device, args.steps, bw)
+  for name, solve in ((n, s) for n in args.scenes for s in args.solve):
+    r = profile(name, device, args.steps, bw, solve)
+    r["solve"] = solve
     res["scenes"].append(r)
     results_file.save(args.out, res)
-    print(f"{name}: {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
+    print(f"{name} ({solve}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
           f"{r['graph_ms_per_step']:.3f} ms, eager {r['eager_ms_per_step']:.3f} ms, kernels {r['gpu_ms_per_step']:.3f} ms in "
           f"{r['launches_per_step']:.0f} launches", flush=True)
     for g, row in sorted(r["groups"].items(), key=lambda kv: -kv[1]["gpu_ms"]):

@@ -102,7 +102,7 @@ def main():
       "nworld": nw, "sponge_nodes": sum(v.count for v in sim.sponges.values()), "substeps": sim.nsubstep,
       "timestep_ms": sim.timestep * 1e3, "ms_per_step": ms, "world_steps_per_s": nw / (ms * 1e-3),
       "rigid_ms_per_step": ms_rigid, "rigid_world_steps_per_s": nw / (ms_rigid * 1e-3), "sponge_over_rigid": ms / ms_rigid,
-      "fused_solve": bool(use_fused(sim.sponge_model, device, nw)),
+      "fused_solve": bool(use_fused(sim.sponge_model, device, nw, captured=sim._graph is not None)),
     }
     results["cases"].append(r)
     results_file.save(args.out, results)

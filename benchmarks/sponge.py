@@ -75,7 +75,7 @@ def main():
       "nodes": view.count, "tets": int(view.block.lattice.ntet), "nworld": nworld, "substeps": sim.nsubstep,
       "ms_per_step_at_10_iterations": t_hi, "ms_per_iteration": per_iter,
       "tet_solves_per_s": view.block.lattice.ntet * nworld / (per_iter * 1e-3), "graph": sim._graph is not None,
-      "solve": solve, "fused": bool(use_fused(sim.sponge_model, device, nworld)),
+      "solve": solve, "fused": bool(use_fused(sim.sponge_model, device, nworld, captured=sim._graph is not None)),
     }
     results["cases"].append(r)
     results_file.save(args.out, results)

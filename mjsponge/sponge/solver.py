@@ -500,19 +500,27 @@ FUSED_BLOCK = 256  # threads per world in the fused solve
 # 0.558, x 4096 worlds 7.30 / 6.07; 10,737 nodes x 1 world 2.04 / 0.305. A colour pass is bound by
 # the latency of each tet's seven dependent projections, not by launches, so one block per world
 # wins only where a colour fits in one sweep of the block and the worlds leave the card idle.
+# Measured again on an H200 on 2026-12-21 with the step replayed from a CUDA graph (surfaces'
+# spheres in the solve since 2026-12-18; benchmarks/results/sponge_h200_2026-12-21.json): 1,625
+# nodes x 1 world 0.099 / 0.071, x 256 worlds 0.203 / 0.178; 12,479 nodes x 1 0.642 / 0.077. From
+# a graph a launch costs a few microseconds, so the colour launches win at every size measured.
 FUSED_MAX_COLOR = FUSED_BLOCK  # tets in the largest colour
 FUSED_MAX_WORLDS = 256
 
 
-def use_fused(model: SpongeModel, device, nworld: int = 1) -> bool:
+def use_fused(model: SpongeModel, device, nworld: int = 1, captured: bool | None = None) -> bool:
   """Whether `solve` runs as one launch per substep (`SpongeModel.fused_solve` overrides the
   measured rule: always on the CPU, where a launch runs its threads in turn, so one launch does
-  the colour launches' work in their order without their overhead; on CUDA, a largest colour of
-  at most FUSED_MAX_COLOR tets and at most FUSED_MAX_WORLDS worlds)."""
+  the colour launches' work in their order without their overhead; on CUDA, colour launches when
+  the step is captured in a CUDA graph (`Simulation.step` captures it), else one launch where its
+  largest colour has at most FUSED_MAX_COLOR tets and there are at most FUSED_MAX_WORLDS worlds).
+  captured: whether the solve is being captured (None: ask the device)."""
   if model.fused_solve is not None:
     return bool(model.fused_solve)
   if not device.is_cuda:
     return True
+  if device.is_capturing if captured is None else captured:
+    return False
   return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
 
 
