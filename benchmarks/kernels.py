@@ -117,8 +117,11 @@ def profile(name, device, steps, bandwidth, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(SCENES[name] or render.paper_scene(), device=device)
-  if solve != "auto":
-    sim.sponge_model.fused_solve = solve == "fused"
+  from mjsponge.sponge.solver import use_fused  # pylint: disable=import-outside-toplevel
+
+  # fixed, so that the eager launches profiled below run the solve the graph runs ("auto": the
+  # rule's choice for a captured step)
+  sim.sponge_model.fused_solve = use_fused(sim.sponge_model, device, sim.nworld, captured=True) if solve == "auto" else solve == "fused"
   sim.check_every = 10**9
   sim.step(3)  # compile, capture
   wp.synchronize_device(device)

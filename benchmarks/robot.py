@@ -25,8 +25,9 @@ SCENE = os.path.join(ROOT, "models", "robots", "panda_gripper.xml")
 def rigid_spec(scene: str = SCENE) -> mujoco.MjSpec:
   """The scene's rigid part: every plugin removed (water blocks leave nothing), the body "sponge"
   a free box of its size and density (the sponge's default 30 kg/m^3 unless set)."""
-  import mjsponge  # noqa: F401  registers the plugins, so that the file parses
+  from mjsponge.loading import mjcf  # pylint: disable=import-outside-toplevel
 
+  mjcf.ensure_plugin_registered()  # so that the file's plugin elements parse
   spec = mujoco.MjSpec.from_file(scene)
   for body in spec.bodies:
     if not body.plugin.active:

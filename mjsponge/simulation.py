@@ -121,6 +121,7 @@ class Simulation:
     self.sponge_model = self.sponge_state = None
     self.water_model = self.water_state = None
     self.pores = self.absorbed = None
+    self.pore_clearance = None  # the solids' clearance at load, for the pore fill (`couplings.pores.pore_water`)
     self.nsubstep, self.substep_dt = 1, self.timestep
     self.sponge_cycles, self.sponge_dt = 1, self.timestep
     self._carried = None  # kg/m^3 of pore water each sponge drags through a solve, at load (`_carried_at`)
@@ -129,9 +130,10 @@ class Simulation:
       self._check_sponge_memory(sponge_specs[0].body)
       self.sponge_state = sponge_model.SpongeState(self.sponge_model, nworld, device)
       if water_specs:
-        dxw = water_specs[0].config["spacing"]
-        clearance = lambda p: geometry.points_clearance(self.colliders, mjd, p, dxw, device)  # noqa: E731
-        water_specs = water_specs + pores_mod.pore_water_specs(self.sponge_model, water_specs[0], device, clearance)
+        if self.colliders.ncollider:
+          self.pore_clearance = lambda p, reach: geometry.points_clearance(self.colliders, mjd, p, reach, device)  # noqa: E731
+        water_specs = water_specs + pores_mod.pore_water_specs(self.sponge_model, water_specs[0], device, self.pore_clearance,
+                                                               self.source)
     if water_specs:
       self._build_water(mjm, mjd, water_specs)
     if self.sponge_model is not None:

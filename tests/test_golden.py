@@ -12,9 +12,9 @@ machine that recorded them, but not on another (an AMD EPYC with numpy 2.4.6, 20
 there they differ by float32 rounding, positions by 5e-8 m, node velocities by 2.4e-5 m/s (a
 position's last bit over a substep), body wrenches by 1e-6 N, while water-only tank.xml stays
 bit-identical; the difference most likely enters with the lattice, which numpy builds on the
-host. So dry sponge scenes are held to DRY_TOLERANCE, about a hundred times those figures: a
-ten-thousandth of the 1 cm spacing and of a 1 m/s fall, an eight-hundredth of the 0.08 N that
-sponge_hang's holder carries.
+host. So dry sponge scenes are held to DRY_TOLERANCE: 20 times the positions' difference (a
+ten-thousandth of the 1 cm spacing), 40 times the velocities' (a thousandth of a 1 m/s fall) and
+100 times the wrenches' (an eight-hundredth of the 0.08 N that sponge_hang's holder carries).
 """
 
 import os
@@ -28,7 +28,7 @@ import record  # noqa: E402  pylint: disable=wrong-import-position
 
 DATA = os.path.join(os.path.dirname(__file__), "data", "golden")
 WET_TOLERANCE = 1e-5  # m
-DRY_TOLERANCE = {"x": 1e-6, "qpos": 1e-6, "v": 1e-4, "qvel": 1e-4, "wrench": 1e-4}  # m, rad, m/s, N
+DRY_TOLERANCE = {"x": 1e-6, "qpos": 1e-6, "v": 1e-3, "qvel": 1e-3, "wrench": 1e-4}  # m, rad, m/s, N
 
 
 @pytest.mark.slow

@@ -92,3 +92,23 @@ def test_the_fused_solve_launches_once_per_substep(wet):
   per_substep = sm.iterations * (nonempty + 3)
   assert colours - fused == wet.nsubstep * wet.sponge_cycles * (per_substep - 1), (colours, fused)
   assert nonempty == lattice.NCOLOR
+
+
+def test_a_captured_step_runs_the_colour_launches(wet, monkeypatch):
+  """On CUDA the solve runs as colour launches while the step is captured in a CUDA graph
+  (replayed, they beat the fused block at every size measured on an H200, NOTES.md), as the fused
+  launch when launched eagerly where its colours fit one block, and always fused on the CPU.
+  Devices stubbed; the block's size limit raised so that this sponge counts as small."""
+  from types import SimpleNamespace
+
+  from mjsponge.sponge import solver
+
+  monkeypatch.setattr(solver, "FUSED_MAX_COLOR", 10**9)
+  monkeypatch.setattr(wet.sponge_model, "fused_solve", None)
+  model = wet.sponge_model
+  cuda = lambda capturing: SimpleNamespace(is_cuda=True, is_capturing=capturing)  # noqa: E731
+  assert solver.use_fused(model, cuda(False))
+  assert not solver.use_fused(model, cuda(True))
+  assert not solver.use_fused(model, cuda(False), captured=True)
+  assert not solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS + 1)
+  assert solver.use_fused(model, SimpleNamespace(is_cuda=False, is_capturing=True))

@@ -509,6 +509,13 @@ def test_wringing_releases_water():
       + "</worldbody></mujoco>",
       ("dry_scene", "saturation"),
     ),
+    # a wet sponge held wholly inside its holder's geom has no pore space for water
+    (
+      wet(bodies='<body name="jaws" pos="0 0 0.2"><geom type="box" size="0.03 0.03 0.03"/></body>'
+                 + sponge_body("engulfed", "0 0 0.2", "0.02 0.02 0.02", saturation=1, pin="jaws"),
+          water_pos="0.15 0 0.005", name="engulfed"),
+      ("engulfed", "saturation", "outside solid geoms"),
+    ),
   ],
 )
 def test_scene_errors_name_the_body_and_key(xml, words):

@@ -219,7 +219,6 @@ def test_a_pressed_sponge_does_not_push_its_own_surface(monkeypatch):
   spheres; at 1.2, bit for bit.)"""
   steps = 200  # 0.4 s: 0.26 s of pressing, then held
   x = _pressed(steps)
-  h = 0.01
   assert np.ptp(x[:, 2]) < 0.025, f"pressed to {np.ptp(x[:, 2]) * 100:.2f} cm"  # 4 cm less 1.6
   monkeypatch.setattr(selfcontact, "RADIUS", 1e-9)
   np.testing.assert_array_equal(x, _pressed(steps))
@@ -240,7 +239,8 @@ def test_a_bar_pressed_deep_into_a_slab_holds_steady():
   (5 mm lattice) over 0.3 s and held. Under the bar's ends the slab's side faces fold, bringing
   surface nodes 1.6 spacings apart at rest within the spheres' reach: with `REST_APART` at 1.5
   spacings they pushed against the crushed tets there and the slab blew apart at 0.3 s
-  (SimulationDiverged); at 2 it steps as it does without spheres. (It still ends with 32 of
+  (SimulationDiverged); at 2 it holds (measured: the same 32 inverted tets and 11.86 N as
+  without spheres). (It ends with 32 of
   its 3,584 tets inverted under the bar's edges, whose nodes do not come to rest:
   docs/physics.md, "tets inverted at the edge of a pad".)"""
   sim = mjsponge.load(BAR, device="cpu")

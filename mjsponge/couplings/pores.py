@@ -34,6 +34,7 @@ import warp as wp
 
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, enclosed_volume, points_inside
 from ..grid import CellSort, Grid, neighbour_cell, neighbourhood
+from ..loading.config import ConfigError
 from ..sponge.model import NodeModel, SpongeModel, SpongeState
 from ..types import WaterSpec
 from ..water import model as water_model
@@ -426,9 +427,10 @@ def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, sat
   Water in pores has the density porosity * saturation * rho0, so the particles of mass
   rho0 spacing^3 number porosity * saturation * V / spacing^3 for the shape's free volume V: the
   volume inside its surface less what solid geoms take of it (a gripper's jaws closed into the
-  sponge), measured by sampling. `clearance(points)` gives the
-  distance from each point to the nearest solid (None: no solids); a particle is placed only where
-  it is over `water.model.START_CLEARANCE` spacings, as the water's own blocks are. They sit
+  sponge), measured by sampling. `clearance(points, reach)` gives each point's distance to the
+  nearest solid, negative inside one, exact up to `reach` at least (None: no solids); a particle is
+  placed only where it is over `water.model.START_CLEARANCE` spacings, as the water's own blocks
+  are. They sit
   on a grid that fills the bounding box exactly, of pitch near spacing / (porosity
   saturation)^(1/3); of the grids with whole counts per axis near that pitch and near-cubic cells,
   the one whose points inside the shape come nearest that number is taken (so a small sponge at a
@@ -447,7 +449,9 @@ def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, sat
     probe = lo + ext * np.random.default_rng(0).random((FREE_SAMPLES, 3))
     probe = probe[points_inside(surface_verts, tris, probe, device)]
     if len(probe):
-      volume *= float(np.mean(clearance(probe) > 0.0))
+      # a mesh's distance is capped at `reach`: as far as the sponge's diagonal, so a solid's
+      # inside reads inside across the whole sponge
+      volume *= float(np.mean(clearance(probe, float(np.linalg.norm(ext)) + spacing) > 0.0))
   target = porosity * saturation * volume / spacing**3
   pitch = spacing / (porosity * saturation) ** (1.0 / 3.0)
   n0 = np.round(ext / pitch).astype(int)
@@ -473,8 +477,9 @@ def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, sat
     grid = _box_grid(lo, ext, np.asarray(counts))
     pts = grid[points_inside(surface_verts, tris, grid, device)]
     if clearance is not None and len(pts):
-      pts = pts[clearance(pts) > water_model.START_CLEARANCE * spacing]
-    if best is None or abs(len(pts) - target) < abs(len(best) - target):
+      pts = pts[clearance(pts, spacing) > water_model.START_CLEARANCE * spacing]
+    # a wet sponge gets water: an empty grid is taken only where every grid is empty
+    if best is None or (len(pts) > 0, -abs(len(pts) - target)) > (len(best) > 0, -abs(len(best) - target)):
       best = pts
   return best
 
@@ -486,7 +491,7 @@ def _box_grid(lo: np.ndarray, ext: np.ndarray, counts: np.ndarray) -> np.ndarray
   return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
 
-def pore_water_specs(sponges: SpongeModel, water: WaterSpec, device, clearance=None) -> list:
+def pore_water_specs(sponges: SpongeModel, water: WaterSpec, device, clearance=None, source: str = "<MJCF>") -> list:
   """Fluid blocks '<sponge>:pores' of the particles that start a wet sponge's pores full; they
   take the material of the scene's first water block. `clearance`: as `pore_water`'s."""
   out = []
@@ -496,6 +501,12 @@ def pore_water_specs(sponges: SpongeModel, water: WaterSpec, device, clearance=N
       continue
     verts = sponges.rest[b.start : b.stop]
     pts = pore_water(verts, b.lattice.surface, b.config["porosity"], sat, water.config["spacing"], device, clearance)
+    if len(pts) == 0:
+      raise ConfigError(
+        source, b.name, "saturation",
+        f"no particle of the water's spacing ({water.config['spacing']} m) fits in the sponge's pores outside solid geoms; "
+        "give the water a finer spacing, or free more of the sponge from the geoms it is held in",
+      )
     out.append(WaterSpec(f"{b.name}:pores", -1, dict(water.config), None, None, pts))
   return out
 

@@ -44,7 +44,7 @@ def _full_saturation(sim: Simulation, block):
 
   dx, h = float(sim.water_model.spacing), float(sim.water_model.params.h)
   rest = sim.sponge_model.rest[block.start : block.stop]
-  pts = pore_water(rest, block.lattice.surface, block.config["porosity"], 1.0, dx, "cpu")
+  pts = pore_water(rest, block.lattice.surface, block.config["porosity"], 1.0, dx, "cpu", sim.pore_clearance)
   out = np.zeros(len(rest))
   for a in range(0, len(rest), 256):
     w = cubic_w_host(np.linalg.norm(rest[a : a + 256, None, :] - pts[None], axis=2), h)

@@ -19,6 +19,7 @@ from typing import Optional, Sequence
 import mujoco
 import numpy as np
 
+from . import mjcf
 from .config import parse_config
 
 SPONGE, FLUID = "mjsponge.sponge", "mjsponge.fluid"
@@ -42,6 +43,7 @@ def _attach_block(spec: mujoco.MjSpec, plugin: str, name: str, pos, quat, parent
   if any(b.name == name for b in spec.bodies):
     raise ValueError(f"the spec already has a body named '{name}'")
   cfg = "".join(f'<config key="{k}" value="{_escape(v)}"/>' for k, v in raw.items())
+  mjcf.ensure_plugin_registered()  # MjSpec refuses plugins it does not know
   child = mujoco.MjSpec.from_string(
     f'<mujoco><extension><plugin plugin="{plugin}"/></extension><worldbody>'
     f'<body name="b"><plugin plugin="{plugin}">{cfg}</plugin></body></worldbody></mujoco>'

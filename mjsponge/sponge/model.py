@@ -96,7 +96,7 @@ class SpongeModel:
   pinned: np.ndarray  # (nnode,) bool
   block_mass: np.ndarray = None  # (1 or nworld, nsponge) dry masses, kg (float64)
   color_start_d: wp.array = None  # color_start on the device
-  fused_solve: bool = None  # None: `sponge.solver.use_fused` decides by device and size
+  fused_solve: bool = None  # None: `sponge.solver.use_fused` decides (device, graph capture, size)
 
   @property
   def damped(self) -> bool:

@@ -519,7 +519,7 @@ def use_fused(model: SpongeModel, device, nworld: int = 1, captured: bool | None
     return bool(model.fused_solve)
   if not device.is_cuda:
     return True
-  if device.is_capturing if captured is None else captured:
+  if (device.is_capturing if captured is None else captured):
     return False
   return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
 
