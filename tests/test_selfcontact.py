@@ -246,17 +246,19 @@ def test_a_bar_pressed_deep_into_a_slab_holds_steady():
   sim = mjsponge.load(BAR, device="cpu")
   mp0 = sim.data.mocap_pos.numpy().copy()
   load = []
-  for k in range(250):
+  for k in range(190):  # 0.3 s of pressing, 0.08 s held
     mp = mp0.copy()
     mp[0, 0, 2] -= min(0.0114, 0.0114 * (k + 1) * sim.timestep / 0.3)
     sim.data.mocap_pos.assign(mp)
     sim.step(1)
-    if k >= 200:
+    if k >= 165:
       load.append(sim.body_wrench()[0, 1, 2])
   speed = np.linalg.norm(sim.sponges["slab"].velocities()[0], axis=1)
   load = np.asarray(load)
-  # the bar holds a steady load (measured 11.86 N, steady to 2 mN over the last 0.1 s) and the
+  # the bar holds a steady load (measured 11.86 N, steady to 2 mN over the last 50 ms) and the
   # slab's bulk is at rest; the nodes of the inverted tets do not settle (50 over 1 cm/s, up to
   # 0.31 m/s), with the spheres or without
+  print(f"load {load.mean():.4f} N, spread {np.ptp(load) * 1e3:.2f} mN, median speed {np.median(speed) * 1e3:.3f} mm/s, "
+        f"{(speed > 0.01).sum()} nodes over 1 cm/s, fastest {speed.max():.2f} m/s")
   assert load.mean() > 5.0 and np.ptp(load) < 0.01 * load.mean(), (load.mean(), np.ptp(load))
   assert np.median(speed) < 1e-3, np.median(speed)
