@@ -57,3 +57,20 @@ def test_views_on_the_card_alias_the_state():
   assert w.device.is_cuda
   sim.step(2)
   assert np.isfinite(sim.fluids["water"].positions()).all()
+
+
+@cuda
+def test_pore_walks_shared_by_lanes_match_one_thread_per_particle():
+  """The pore kernels' lanes (`mjsponge.lanes`) sum each particle's nodes in another order than one
+  thread does, and nothing else: the wet sponge moves the same either way."""
+  path = os.path.join(ROOT, "models", "ball_on_wet_sponge.xml")
+  one, shared = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
+  assert shared.pores.lanes > 1, "the lanes rule gave this scene one thread per particle"
+  one.pores.lanes = 1
+  for sim in (one, shared):
+    sim.step(20)
+  for kind in ("fluids", "sponges"):
+    for name, view in getattr(one, kind).items():
+      a, b = view.positions(), getattr(shared, kind)[name].positions()
+      assert np.isfinite(b).all()
+      np.testing.assert_allclose(b, a, atol=1e-4, err_msg=name)

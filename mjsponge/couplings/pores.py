@@ -34,6 +34,7 @@ import warp as wp
 
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, enclosed_volume, points_inside
 from ..grid import CellSort, Grid, neighbour_cell, neighbourhood
+from ..lanes import lane_sum, lane_sum3, lanes_for
 from ..loading.config import ConfigError
 from ..sponge.model import NodeModel, SpongeModel, SpongeState
 from ..types import WaterSpec
@@ -100,6 +101,7 @@ def pore_density(
   material: wp.array(dtype=FluidMaterial),
   grid: Grid,
   nodes: ControlNodes,
+  lanes: int,  # threads per particle (`mjsponge.lanes`)
   # State in:
   x_in: wp.array(dtype=wp.vec3),  # particles, sorted
   # State in/out:
@@ -110,7 +112,9 @@ def pore_density(
 ):
   """The nodes' solid share of each particle's density (so that saturated pores sit at rest
   density instead of in tension) and chi, the nodes' kernel sum, which normalises the drag."""
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   mat = material[worldid % material.shape[0]]
   sw = worldid % nodes.solid.shape[0]
   i = worldid * params.n + k
@@ -121,7 +125,7 @@ def pore_density(
   nb = neighbourhood(grid, worldid, xi, 1)
   for q in range(nb.count):
     cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
       nid = nodes.sorted[jj]
       d = wp.length(xi - nodes.x[nid])
       if d < h:
@@ -129,10 +133,13 @@ def pore_density(
         wv = cubic_w(d, h) * nodes.volume[k_]
         chi += wv
         solid += wv * nodes.solid[sw, k_]
-  r = rho[i] + mat.rho0 * solid
-  rho[i] = r
-  p_out[i] = tait_pressure(mat, r)
-  chi_out[i] = chi
+  chi = lane_sum(chi, lanes)
+  solid = lane_sum(solid, lanes)
+  if lane == 0:
+    r = rho[i] + mat.rho0 * solid
+    rho[i] = r
+    p_out[i] = tait_pressure(mat, r)
+    chi_out[i] = chi
 
 
 @wp.kernel
@@ -177,6 +184,7 @@ def pore_forces(
   material: wp.array(dtype=FluidMaterial),
   grid: Grid,
   nodes: ControlNodes,
+  lanes: int,  # threads per particle (`mjsponge.lanes`)
   # State in:
   x_in: wp.array(dtype=wp.vec3),  # particles, sorted
   rho_in: wp.array(dtype=float),
@@ -188,7 +196,9 @@ def pore_forces(
 ):
   """Each water-node pair's force, once: the pressure on the node's solid share and the suction
   of its control pressure, added to the particle and, opposite, to the node."""
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   mat = material[worldid % material.shape[0]]
   sw = worldid % nodes.solid.shape[0]
   i = worldid * params.n + k
@@ -208,7 +218,7 @@ def pore_forces(
   nb = neighbourhood(grid, worldid, xi, nodes.reach)
   for q in range(nb.count):
     cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
       nid = nodes.sorted[jj]
       d = wp.length(xi - nodes.x[nid])
       if d < hsuc:
@@ -216,13 +226,15 @@ def pore_forces(
         wv = suction_weight(nodes, k_, chi_i) * nodes.volume[k_] * cubic_w(d, hsuc)
         ksum += wv
         psum += wv * nodes.pressure[nid]
+  ksum = lane_sum(ksum, lanes)
+  psum = lane_sum(psum, lanes)
   pbar = float(0.0)
   if ksum > 0.0:
     pbar = psum / ksum
   a = wp.vec3(0.0)
   for q in range(nb.count):
     cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
       nid = nodes.sorted[jj]
       r = xi - nodes.x[nid]
       d = wp.length(r)
@@ -242,7 +254,9 @@ def pore_forces(
         pair += t
       if d < hsuc or d < h:
         wp.atomic_add(node_force, nid, pair * m)
-  acc_out[i] = a
+  a = lane_sum3(a, lanes)
+  if lane == 0:
+    acc_out[i] = a
 
 
 @wp.kernel
@@ -390,6 +404,7 @@ def pore_give_back(
   params: FluidParams,
   grid: Grid,
   nodes: ControlNodes,
+  lanes: int,  # threads per particle (`mjsponge.lanes`)
   # State in:
   x_in: wp.array(dtype=wp.vec3),  # particles, sorted
   chi_in: wp.array(dtype=float),
@@ -397,21 +412,28 @@ def pore_give_back(
   v_star: wp.array(dtype=wp.vec3),
 ):
   """Each particle's shares of the implicit drag updates of the nodes around it."""
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   i = worldid * params.n + k
   xi = x_in[i]
   h = params.h
-  v = v_star[i]
+  # lane 0 starts from the particle's velocity, so one lane adds in the single thread's order
+  v = wp.vec3(0.0)
+  if lane == 0:
+    v = v_star[i]
   norm = 1.0 / wp.max(chi_in[i], 0.5)
   nb = neighbourhood(grid, worldid, xi, 1)
   for q in range(nb.count):
     cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell], nodes.cell_end[cell]):
+    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
       nid = nodes.sorted[jj]
       d = wp.length(xi - nodes.x[nid])
       if d < h:
         v += nodes.dv[nid] * (nodes.volume[nid - worldid * nodes.nnode] * cubic_w(d, h) * norm)
-  v_star[i] = v
+  v = lane_sum3(v, lanes)
+  if lane == 0:
+    v_star[i] = v
 
 
 # -- loading ------------------------------------------------------------------------------------
@@ -555,6 +577,7 @@ class PoreCoupling:
     self.lump_step = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     self.drag_mass = wp.zeros(nworld * nn, dtype=float, device=device)
     self.nworld = nworld
+    self.lanes = lanes_for(device, nworld * fm.n)  # threads per particle in the walks over nodes
 
   def set_material(self, fm: FluidModel, sm: SpongeModel, dt: float):
     """The per-world pore arrays from the sponges' and the water's values, at the sponges' solve
@@ -598,16 +621,16 @@ class PoreCoupling:
 
   def densities(self, fm: FluidModel, fs: FluidState, ss: SpongeState):
     wp.launch(
-      pore_density, dim=(self.nworld, fm.n),
-      inputs=[fm.params, fm.material, fm.grid, self.nodes, fs.x_sorted, fs.rho],
+      pore_density, dim=(self.nworld, fm.n * self.lanes),
+      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.lanes, fs.x_sorted, fs.rho],
       outputs=[fs.p, self.chi], device=self.device,
     )
     self.node_pressures(fm, fs, ss)
 
   def forces(self, fm: FluidModel, fs: FluidState):
     wp.launch(
-      pore_forces, dim=(self.nworld, fm.n),
-      inputs=[fm.params, fm.material, fm.grid, self.nodes, fs.x_sorted, fs.rho, fs.p, self.chi],
+      pore_forces, dim=(self.nworld, fm.n * self.lanes),
+      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.lanes, fs.x_sorted, fs.rho, fs.p, self.chi],
       outputs=[fs.acc_ext, self.nodes.force],
       device=self.device,
     )
@@ -637,8 +660,8 @@ class PoreCoupling:
                 poses_next: ColliderPoses, h: float, body_impulse):
     self.drag(sm, ss, cs, poses_next, h, body_impulse, last=True)
     wp.launch(
-      pore_give_back, dim=(self.nworld, fm.n),
-      inputs=[fm.params, fm.grid, self.nodes, fs.x_sorted, self.chi, fs.v_star], device=self.device,
+      pore_give_back, dim=(self.nworld, fm.n * self.lanes),
+      inputs=[fm.params, fm.grid, self.nodes, self.lanes, fs.x_sorted, self.chi, fs.v_star], device=self.device,
     )
 
 
