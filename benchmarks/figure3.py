@@ -132,10 +132,12 @@ def rigid_case(nworld, device, frames):
 def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--device", default=None, help="default: CUDA if present, else CPU")
-  ap.add_argument("--sweeps", nargs="*", default=["particles", "nodes", "worlds"], choices=["particles", "nodes", "worlds"])
+  ap.add_argument("--sweeps", nargs="*", default=["particles", "nodes", "worlds"], choices=["particles", "nodes", "worlds", "combined"])
   ap.add_argument("--particles", type=int, nargs="*", default=[4000, 8000, 16000, 64000, 256000, 1000000])
   ap.add_argument("--nodes", type=int, nargs="*", default=[1000, 4000, 10000, 30000, 100000])
   ap.add_argument("--nworld", type=int, nargs="*", default=[1, 64, 1024, 4096])
+  ap.add_argument("--combined", nargs="*", default=["1000000x100000"], metavar="PxN",
+                  help="the 'combined' sweep: P particles with an N-node sponge in one scene (the 100-substeps/s target)")
   ap.add_argument("--frames", type=int, default=5, help="displayed frames timed per case")
   ap.add_argument("--size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"))
   ap.add_argument("--quick", action="store_true", help="tiny sizes, for a check on the CPU")
@@ -154,10 +156,11 @@ def main():
   w, h = args.size
   res = {"device": str(device), "device_name": device.name, "warp": wp.__version__, "paper_ms": PAPER_MS,
          "real_time_ms": REAL_TIME_MS, "target_ms": TARGET_MS, "particles": [], "nodes": [], "worlds": [],
-         "warp_example_sph": [], "rigid": []}
+         "warp_example_sph": [], "rigid": [], "combined": []}
   cases = [("particles", n) for n in args.particles if "particles" in args.sweeps]
   cases += [("nodes", n) for n in args.nodes if "nodes" in args.sweeps]
   cases += [("worlds", n) for n in args.nworld if "worlds" in args.sweeps]
+  cases += [("combined", tuple(int(v) for v in c.split("x"))) for c in args.combined if "combined" in args.sweeps]
   t_start = time.perf_counter()
   for i, (sweep, n) in enumerate(cases):
     tag = f"[{i + 1}/{len(cases)} {time.perf_counter() - t_start:5.0f} s]"
@@ -174,6 +177,12 @@ def main():
           res["warp_example_sph"].append(e)
           print(f"{tag}   warp example_sph h/dx={ratio}: {e['particles']} particles, {e['particle_substeps_per_s'] / 1e6:.1f} M "
                 f"particle-substeps/s (mjsponge {r['particle_substeps_per_s'] / 1e6:.1f} M, with its sponge)", flush=True)
+    elif sweep == "combined":
+      r = frame_case(*n, device, args.frames, w, h, render_too=False)
+      r["substeps_per_s"] = r["substeps"] * r["steps_per_frame"] / (r["sim_ms_per_frame"] * 1e-3)
+      res["combined"].append(r)
+      print(f"{tag} combined {r['particles']:>8d} particles, {r['sponge_nodes']:>7d} nodes: sim {r['sim_ms_per_frame']:9.2f} ms per frame, "
+            f"{r['substeps_per_s']:.1f} substeps/s", flush=True)
     elif sweep == "nodes":
       r = frame_case(4000, n, device, args.frames, w, h)
       res["nodes"].append(r)

@@ -36,6 +36,9 @@ J_BARRIER = wp.constant(_J0)
 LOG_J_BARRIER = wp.constant(float(np.log(_J0)))
 
 
+LamVec = wp.types.vector(length=NCON, dtype=float)  # a tet's multipliers
+
+
 @wp.func
 def _col(m: wp.mat33, i: int):
   return wp.vec3(m[0, i], m[1, i], m[2, i])
@@ -94,6 +97,10 @@ def _solve_tet(
   a_shear = 1.0 / (tets.k_shear[mw, t] * v0 * dt2)
   a_volume = 1.0 / (tets.k_volume[mw, t] * v0 * dt2)
   lbase = t * NCON
+  # the multipliers too, loaded together up front: read inside the projections, each would wait
+  # on its own memory round trip
+  lv = LamVec(lam[worldid, lbase], lam[worldid, lbase + 1], lam[worldid, lbase + 2], lam[worldid, lbase + 3],
+              lam[worldid, lbase + 4], lam[worldid, lbase + 5], lam[worldid, lbase + 6])
   # per-node impulses from the constraints, handed to the body where a node is pinned
   imp0 = wp.vec3(0.0)
   imp1 = wp.vec3(0.0)
@@ -161,17 +168,19 @@ def _solve_tet(
     den = w[0] * wp.dot(g0, g0) + w[1] * wp.dot(g1, g1) + w[2] * wp.dot(g2, g2) + w[3] * wp.dot(g3, g3) + alpha
     if den < 1.0e-20:
       continue
-    li_ = lam[worldid, lbase + ci]
+    li_ = lv[ci]
     dl = (-c - alpha * li_) / den
     p0 = p0 + g0 * (w[0] * dl)
     p1 = p1 + g1 * (w[1] * dl)
     p2 = p2 + g2 * (w[2] * dl)
     p3 = p3 + g3 * (w[3] * dl)
-    lam[worldid, lbase + ci] = li_ + dl
+    lv[ci] = li_ + dl
     imp0 += g0 * (dl / dt)
     imp1 += g1 * (dl / dt)
     imp2 += g2 * (dl / dt)
     imp3 += g3 * (dl / dt)
+  for ci in range(NCON):
+    lam[worldid, lbase + ci] = lv[ci]
   d[ids[0]] = p0
   d[ids[1]] = p1
   d[ids[2]] = p2
