@@ -121,7 +121,8 @@ def profile(name, device, steps, bandwidth, solve="auto"):
 
   # fixed, so that the eager launches profiled below run the solve the graph runs ("auto": the
   # rule's choice for a captured step)
-  sim.sponge_model.fused_solve = use_fused(sim.sponge_model, device, sim.nworld, captured=True) if solve == "auto" else solve == "fused"
+  sim.sponge_model.fused_solve = use_fused(sim.sponge_model, device, sim.nworld, captured=True) if solve == "auto" else solve != "colors"
+  sim.sponge_model.shared_solve = solve != "fused"
   sim.check_every = 10**9
   sim.step(3)  # compile, capture
   wp.synchronize_device(device)
@@ -176,8 +177,9 @@ def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
   ap.add_argument("--steps", type=int, default=5)
-  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "colors"],
-                  help="the sponge solve, each in turn: chosen by the rule (auto), one launch per substep, one per colour")
+  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "shared", "colors"],
+                  help="the sponge solve, each in turn: chosen by the rule (auto), one launch per substep (its nodes in global or, where "
+                       "they fit, shared memory), one per colour")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING

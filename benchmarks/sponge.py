@@ -39,7 +39,8 @@ def time_step(nodes, nworld, iterations, device, steps, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(sponge_xml(nodes, iterations), nworld=nworld, device=device)
-  sim.sponge_model.fused_solve = {"auto": None, "fused": True, "colors": False}[solve]
+  sim.sponge_model.fused_solve = {"auto": None, "fused": True, "shared": True, "colors": False}[solve]
+  sim.sponge_model.shared_solve = solve != "fused"
   sim.check_every = 10**9
   sim.step(2)
   wp.synchronize_device(device)
@@ -56,8 +57,9 @@ def main():
   ap.add_argument("--cases", nargs="*", default=DEFAULT_CASES)
   ap.add_argument("--steps", type=int, default=10)
   ap.add_argument("--out", default=None)
-  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "colors"],
-                  help="the sponge solve: one launch per substep (fused), one per colour (colors), or chosen by size")
+  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "shared", "colors"],
+                  help="the sponge solve: one launch per substep with the nodes in global (fused) or shared memory (shared, where "
+                       "they fit), one per colour (colors), or chosen by size")
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
   wp.init()

@@ -32,11 +32,16 @@ def test_graph_replay_matches_cpu(scene):
 
 
 @cuda
-def test_fused_solve_matches_the_colour_launches_on_the_card():
+@pytest.mark.parametrize("shared", [False, True], ids=["global", "shared"])
+def test_fused_solve_matches_the_colour_launches_on_the_card(shared):
   path = os.path.join(ROOT, "models", "sponge_hang.xml")
   launches, fused = (mjsponge.load(path, nworld=4, device="cuda") for _ in range(2))
   launches.sponge_model.fused_solve = False
   fused.sponge_model.fused_solve = True
+  fused.sponge_model.shared_solve = shared
+  from mjsponge.sponge.solver import SHARED_NODES  # pylint: disable=import-outside-toplevel
+
+  assert not shared or fused.sponge_model.nnode <= SHARED_NODES
   for sim in (launches, fused):
     sim.sponges["sponge"].set_velocities(np.array([0.2, 0.0, -0.1]))
     sim.step(30)

@@ -22,6 +22,8 @@ nodes of a pair with different numbers of contacts do not push equally.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 
@@ -68,18 +70,18 @@ def push_node(
   sponge: wp.array(dtype=int),  # (nnode,) sponge of each node
   friction: wp.array2d(dtype=float),  # (1 or nworld, nnode)
   rest: wp.array(dtype=wp.vec3),  # (nnode,) load positions
-  nnode: int,
+  base: int,  # the world's first node in inv_mass, x_prev and dx (0 for one world's copies)
   bvh: wp.uint64,
   worldid: int,
   s: int,
-  inv_mass: wp.array(dtype=float),
-  x_prev: wp.array(dtype=wp.vec3),
-  dx: wp.array(dtype=wp.vec3),
+  inv_mass: Any,
+  x_prev: Any,
+  dx: Any,
 ):
   """Surface node s's push out of the spheres it overlaps, averaged over them."""
   nsurf = surf.node.shape[0]
   k = surf.node[s]
-  i = worldid * nnode + k
+  i = base + k
   corr = wp.vec3(0.0)
   wi = inv_mass[i]
   if wi == 0.0:
@@ -98,7 +100,7 @@ def push_node(
     kj = surf.node[t]
     if sponge[kj] == sponge[k] and wp.length(rest[k] - rest[kj]) < wp.max(surf.apart[s], surf.apart[t]):
       continue
-    j = worldid * nnode + kj
+    j = base + kj
     r = p - (x_prev[j] + dx[j])
     d = wp.length(r)
     contact = ri + surf.radius[t]
@@ -137,7 +139,7 @@ def push_apart(
   corr_out: wp.array(dtype=wp.vec3),  # (nworld * nsurf,)
 ):
   worldid, s = wp.tid()
-  corr_out[worldid * surf.node.shape[0] + s] = push_node(surf, sponge, friction, rest, nnode, bvh, worldid, s, inv_mass, x_prev, dx)
+  corr_out[worldid * surf.node.shape[0] + s] = push_node(surf, sponge, friction, rest, worldid * nnode, bvh, worldid, s, inv_mass, x_prev, dx)
 
 
 @wp.kernel

@@ -15,6 +15,8 @@ Equations: docs/physics.md, "Sponge".
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 
@@ -59,24 +61,25 @@ def _solve_tet(
   tets: TetModel,
   nodes: NodeModel,
   colliders: Colliders,
-  nnode: int,
+  base: int,
   t: int,
   dt: float,
   worldid: int,
   poses: ColliderPoses,
-  inv_mass: wp.array(dtype=float),
-  xp: wp.array(dtype=wp.vec3),
-  d: wp.array(dtype=wp.vec3),
+  inv_mass: Any,
+  xp: Any,
+  d: Any,
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d.
+  inv_mass, xp and d hold the nodes as arrays over worlds (base: the world's first node) or as
+  one world's copies in shared memory (base 0).
 
   The four nodes stay in registers across the seven projections and are read and written once:
   the projections depend on each other, so a global round trip per projection made a colour
   pass wait on seven memory latencies (measured: 9 us per pass on an H200)."""
   loc = tets.nodes[t]
-  base = worldid * nnode
   ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)
   w = wp.vec4(inv_mass[ids[0]], inv_mass[ids[1]], inv_mass[ids[2]], inv_mass[ids[3]])
   # the edges at the substep's start (exact differences of nearby floats) plus the displacements'
@@ -215,7 +218,7 @@ def solve_color(
 ):
   """One colour pass: tets [first, first + dim) of every world."""
   worldid, k = wp.tid()
-  _solve_tet(tets, nodes, colliders, nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+  _solve_tet(tets, nodes, colliders, worldid * nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
 
 
 @wp.kernel
@@ -255,22 +258,22 @@ def _contact_node(
   nodes: NodeModel,
   colliders: Colliders,
   ncollider: int,
-  nnode: int,
+  base: int,
   margin: float,
   dt: float,
   worldid: int,
   k: int,
   poses: ColliderPoses,
-  inv_mass: wp.array(dtype=float),
-  x_prev: wp.array(dtype=wp.vec3),
-  dx: wp.array(dtype=wp.vec3),
+  inv_mass: Any,
+  x_prev: Any,
+  dx: Any,
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """Pushes node k (at x_prev + dx) out of rigid geoms with Coulomb friction; the geom's body gets
-  the reaction."""
+  the reaction. The node arrays as for `_solve_tet`."""
   if nodes.pin_collider[k] >= 0:
     return
-  i = worldid * nnode + k
+  i = base + k
   m = 1.0 / inv_mass[i]
   sp = nodes.sponge[k]
   for cid in range(ncollider):
@@ -328,7 +331,7 @@ def contacts(
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
-  _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
+  _contact_node(nodes, colliders, ncollider, worldid * nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
 
 
 @wp.func_native("""#if defined(__CUDA_ARCH__)
@@ -338,6 +341,65 @@ __syncthreads();
 def _block_sync():
   """Every thread of the block waits here; their global writes are then visible to each other."""
   ...
+
+
+@wp.func
+def _sweeps(
+  tets: TetModel,
+  nodes: NodeModel,
+  colliders: Colliders,
+  ncollider: int,
+  nnode: int,
+  base: int,  # the world's first node in inv_mass, x_prev and dx (0 for one world's copies)
+  margin: float,
+  iterations: int,
+  color_start: wp.array(dtype=int),
+  surf: selfcontact.SurfaceNodes,
+  rest: wp.array(dtype=wp.vec3),
+  dt: float,
+  nlane: int,
+  worldid: int,
+  lane: int,
+  poses: ColliderPoses,
+  inv_mass: Any,
+  x_prev: Any,
+  bvh: wp.uint64,
+  dx: Any,
+  lam: wp.array2d(dtype=float),
+  body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  push: wp.array(dtype=wp.vec3),
+):
+  """A block's sweeps of one world: the colours, then the contacts and the surfaces' pushes, in
+  turn, with a block barrier between them. The same arithmetic as the colour launches of `solve`,
+  in the same order for each tet and node."""
+  for _it in range(iterations):
+    for c in range(NCOLOR_K):
+      t = color_start[c] + lane
+      while t < color_start[c + 1]:
+        _solve_tet(tets, nodes, colliders, base, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+        t += nlane
+      _block_sync()
+    if ncollider > 0:
+      k = lane
+      while k < nnode:
+        _contact_node(nodes, colliders, ncollider, base, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
+        k += nlane
+      _block_sync()
+    # every push is computed from the same positions before any is applied: a pair's two nodes
+    # see the same overlap, and no lane reads a dx that another lane is writing
+    nsurf = surf.node.shape[0]
+    s = lane
+    while s < nsurf:
+      push[worldid * nsurf + s] = selfcontact.push_node(surf, nodes.sponge, nodes.friction, rest, base, bvh, worldid, s, inv_mass,
+                                                        x_prev, dx)
+      s += nlane
+    _block_sync()
+    s = lane
+    while s < nsurf:
+      i = base + surf.node[s]
+      dx[i] = dx[i] + push[worldid * nsurf + s]
+      s += nlane
+    _block_sync()
 
 
 @wp.kernel
@@ -366,38 +428,63 @@ def solve_fused(
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
   push: wp.array(dtype=wp.vec3),  # (nworld * nsurf,) scratch
 ):
-  """All iterations of the solve in one launch: a block per world sweeps the colours (then the
-  contacts and the surfaces' pushes) in turn, waiting at a block barrier between them. The same
-  arithmetic as the colour launches of `solve`, in the same order for each tet and node."""
+  """All iterations of the solve in one launch, a block per world (`_sweeps`)."""
   worldid, lane = wp.tid()
-  for _it in range(iterations):
-    for c in range(NCOLOR_K):
-      t = color_start[c] + lane
-      while t < color_start[c + 1]:
-        _solve_tet(tets, nodes, colliders, nnode, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
-        t += nlane
-      _block_sync()
-    if ncollider > 0:
-      k = lane
-      while k < nnode:
-        _contact_node(nodes, colliders, ncollider, nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
-        k += nlane
-      _block_sync()
-    # every push is computed from the same positions before any is applied: a pair's two nodes
-    # see the same overlap, and no lane reads a dx that another lane is writing
-    nsurf = surf.node.shape[0]
-    s = lane
-    while s < nsurf:
-      push[worldid * nsurf + s] = selfcontact.push_node(surf, nodes.sponge, nodes.friction, rest, nnode, bvh, worldid, s, inv_mass,
-                                                        x_prev, dx)
-      s += nlane
-    _block_sync()
-    s = lane
-    while s < nsurf:
-      i = worldid * nnode + surf.node[s]
-      dx[i] = dx[i] + push[worldid * nsurf + s]
-      s += nlane
-    _block_sync()
+  _sweeps(tets, nodes, colliders, ncollider, nnode, worldid * nnode, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
+          poses, inv_mass, x_prev, bvh, dx, lam, body_impulse, push)
+
+
+SHARED_NODES = wp.constant(1536)  # nodes per world solve_shared holds: 42 KB of shared memory
+
+
+# its own module: compiled for CUDA only, where it runs (the CPU has no faster memory to copy to)
+@wp.kernel(module="unique")
+def solve_shared(
+  # Model:
+  tets: TetModel,
+  nodes: NodeModel,
+  colliders: Colliders,
+  ncollider: int,
+  nnode: int,  # at most SHARED_NODES
+  margin: float,
+  iterations: int,
+  color_start: wp.array(dtype=int),  # (NCOLOR + 1,)
+  surf: selfcontact.SurfaceNodes,
+  rest: wp.array(dtype=wp.vec3),  # (nnode,) load positions
+  dt: float,
+  nlane: int,  # threads per block, one block per world
+  # State in:
+  poses: ColliderPoses,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
+  bvh: wp.uint64,
+  # State in/out:
+  dx: wp.array(dtype=wp.vec3),
+  lam: wp.array2d(dtype=float),
+  body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  push: wp.array(dtype=wp.vec3),  # (nworld * nsurf,) scratch
+):
+  """solve_fused with the world's nodes (start, displacement, inverse mass) copied into shared
+  memory for the solve: every colour phase waits on the nodes its tets read, and shared memory
+  answers in tens of cycles where global memory takes hundreds."""
+  worldid, lane = wp.tid()
+  sx = wp.tile_zeros(shape=SHARED_NODES, dtype=wp.vec3, storage="shared")
+  sd = wp.tile_zeros(shape=SHARED_NODES, dtype=wp.vec3, storage="shared")
+  sw = wp.tile_zeros(shape=SHARED_NODES, dtype=float, storage="shared")
+  base = worldid * nnode
+  k = lane
+  while k < nnode:
+    sx[k] = x_prev[base + k]
+    sd[k] = dx[base + k]
+    sw[k] = inv_mass[base + k]
+    k += nlane
+  _block_sync()
+  _sweeps(tets, nodes, colliders, ncollider, nnode, 0, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
+          poses, sw, sx, bvh, sd, lam, body_impulse, push)
+  k = lane
+  while k < nnode:
+    dx[base + k] = sd[k]
+    k += nlane
 
 
 @wp.kernel
@@ -543,7 +630,7 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
     nlane = FUSED_BLOCK if dev.is_cuda else 1
     sc = state.surfaces
     wp.launch_tiled(
-      solve_fused, dim=[nw], block_dim=nlane,
+      solve_shared if dev.is_cuda and model.shared_solve and nn <= SHARED_NODES else solve_fused, dim=[nw], block_dim=nlane,
       inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, model.iterations, model.color_start_d,
               sc.surf, model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.bvh.id, state.dx, state.lam,
               body_impulse, sc.corr],
