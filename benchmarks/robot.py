@@ -53,10 +53,12 @@ def _timed(step, device, steps):
   return (time.perf_counter() - t) / steps * 1e3
 
 
-def time_sponge(nworld, device, steps):
+def time_sponge(nworld, device, steps, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(SCENE, nworld=nworld, device=device)
+  sim.sponge_model.fused_solve = {"auto": None, "fused": True, "shared": True, "colors": False}[solve]
+  sim.sponge_model.shared_solve = solve != "fused"
   sim.check_every = 10**9
   ms = _timed(lambda: sim.step(1), device, steps)
   sim.check()
@@ -88,6 +90,8 @@ def main():
   ap.add_argument("--device", default=None)
   ap.add_argument("--nworld", type=int, nargs="*", default=[1, 64, 1024, 4096])
   ap.add_argument("--steps", type=int, default=20)
+  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "shared", "colors"],
+                  help="the sponge solve, each in turn (benchmarks/sponge.py)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
@@ -96,18 +100,18 @@ def main():
 
   device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
   results = {"device": str(device), "device_name": device.name, "scene": "models/robots/panda_gripper.xml", "cases": []}
-  for nw in args.nworld:
-    ms, sim = time_sponge(nw, device, args.steps)
+  for nw, solve in ((n, s) for n in args.nworld for s in args.solve):
+    ms, sim = time_sponge(nw, device, args.steps, solve)
     ms_rigid = time_rigid(nw, device, args.steps)
     r = {
-      "nworld": nw, "sponge_nodes": sum(v.count for v in sim.sponges.values()), "substeps": sim.nsubstep,
+      "nworld": nw, "solve": solve, "sponge_nodes": sum(v.count for v in sim.sponges.values()), "substeps": sim.nsubstep,
       "timestep_ms": sim.timestep * 1e3, "ms_per_step": ms, "world_steps_per_s": nw / (ms * 1e-3),
       "rigid_ms_per_step": ms_rigid, "rigid_world_steps_per_s": nw / (ms_rigid * 1e-3), "sponge_over_rigid": ms / ms_rigid,
       "fused_solve": bool(use_fused(sim.sponge_model, device, nw, captured=sim._graph is not None)),
     }
     results["cases"].append(r)
     results_file.save(args.out, results)
-    print(f"robot x {nw:<5d} {ms:8.3f} ms/step ({r['world_steps_per_s']:,.0f} world-steps/s)  rigid {ms_rigid:7.3f} ms "
+    print(f"robot x {nw:<5d} {solve:<6s} {ms:8.3f} ms/step ({r['world_steps_per_s']:,.0f} world-steps/s)  rigid {ms_rigid:7.3f} ms "
           f"({r['rigid_world_steps_per_s']:,.0f}/s)  ratio {r['sponge_over_rigid']:.1f}  fused={r['fused_solve']}", flush=True)
     del sim
 
