@@ -262,3 +262,41 @@ def test_a_bar_pressed_deep_into_a_slab_holds_steady():
         f"{(speed > 0.01).sum()} nodes over 1 cm/s, fastest {speed.max():.2f} m/s")
   assert load.mean() > 5.0 and np.ptp(load) < 0.01 * load.mean(), (load.mean(), np.ptp(load))
   assert np.median(speed) < 1e-3, np.median(speed)
+
+
+def test_pairs_of_one_sponge_near_at_rest_are_skipped_and_no_others():
+  """The rest-distance skip alone: a surface node moved to 0.3 spacings of another (their spheres
+  overlap by half) pushes nothing when both are of one sponge and 1 spacing apart at rest, and
+  pushes when they are 3 spacings apart at rest or of two sponges."""
+  sim = mjsponge.load(STACK, device="cpu")
+  sim.step(1)  # the substep's inverse masses
+  ss, model = sim.sponge_state, sim.sponge_model
+  rest = model.rest_d.numpy()
+  surf = ss.surfaces.surf.node.numpy()
+  bottom, top = (sim.sponges[n].block for n in ("bottom", "top"))
+  spacing = 0.01
+  ontop = [k for k in surf if bottom.start <= k < bottom.stop and rest[k, 2] > rest[bottom.start : bottom.stop, 2].max() - 1e-6]
+  a = min(ontop, key=lambda k: np.linalg.norm(rest[k, :2] - rest[ontop, :2].mean(0)))
+
+  def push_between(b):
+    x = rest.copy()
+    x[top.start : top.stop, 0] += 0.1  # the upper sponge's lower face rests within reach of the lower's upper face
+    x[b] = x[a] + np.array([0.3 * spacing, 0.0, 0.0])
+    ss.x_prev.assign(x.astype(np.float32))
+    ss.dx.zero_()
+    ss.surfaces.refit(ss)
+    ss.surfaces.push(model, ss)
+    corr = ss.surfaces.corr.numpy()
+    slot = {k: s for s, k in enumerate(surf)}
+    return corr[slot[a]], corr[slot[b]]
+
+  def partner(dist, first, last):
+    return next(k for k in surf if first <= k < last and k != a and abs(np.linalg.norm(rest[k] - rest[a]) - dist * spacing) < 1e-4)
+
+  ca, cb = push_between(partner(1.0, bottom.start, bottom.stop))
+  assert not ca.any() and not cb.any(), (ca, cb)
+  for b in (partner(3.0, bottom.start, bottom.stop), next(k for k in surf if top.start <= k < top.stop)):
+    ca, cb = push_between(b)
+    # apart along x, each by a share of the 0.3-spacing overlap (averaged with the other spheres b
+    # now overlaps around a)
+    assert ca[0] < -0.05 * spacing and cb[0] > 0.05 * spacing, (b, ca, cb)
