@@ -122,7 +122,7 @@ def profile(name, device, steps, bandwidth, solve="auto"):
   # fixed, so that the eager launches profiled below run the solve the graph runs ("auto": the
   # rule's choice for a captured step)
   sim.sponge_model.fused_solve = use_fused(sim.sponge_model, device, sim.nworld, captured=True) if solve == "auto" else solve != "colors"
-  sim.sponge_model.shared_solve = solve != "fused"
+  sim.sponge_model.shared_solve = solve == "shared"
   sim.check_every = 10**9
   sim.step(3)  # compile, capture
   wp.synchronize_device(device)

@@ -58,7 +58,7 @@ def time_sponge(nworld, device, steps, solve="auto"):
 
   sim = mjsponge.load(SCENE, nworld=nworld, device=device)
   sim.sponge_model.fused_solve = {"auto": None, "fused": True, "shared": True, "colors": False}[solve]
-  sim.sponge_model.shared_solve = solve != "fused"
+  sim.sponge_model.shared_solve = solve == "shared"
   sim.check_every = 10**9
   ms = _timed(lambda: sim.step(1), device, steps)
   sim.check()
@@ -96,7 +96,7 @@ def main():
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
   wp.init()
-  from mjsponge.sponge.solver import use_fused  # pylint: disable=import-outside-toplevel
+  from mjsponge.sponge.solver import use_fused, use_shared  # pylint: disable=import-outside-toplevel
 
   device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
   results = {"device": str(device), "device_name": device.name, "scene": "models/robots/panda_gripper.xml", "cases": []}
@@ -108,6 +108,7 @@ def main():
       "timestep_ms": sim.timestep * 1e3, "ms_per_step": ms, "world_steps_per_s": nw / (ms * 1e-3),
       "rigid_ms_per_step": ms_rigid, "rigid_world_steps_per_s": nw / (ms_rigid * 1e-3), "sponge_over_rigid": ms / ms_rigid,
       "fused_solve": bool(use_fused(sim.sponge_model, device, nw, captured=sim._graph is not None)),
+      "shared_solve": bool(use_shared(sim.sponge_model, device)),
     }
     results["cases"].append(r)
     results_file.save(args.out, results)

@@ -40,7 +40,7 @@ def time_step(nodes, nworld, iterations, device, steps, solve="auto"):
 
   sim = mjsponge.load(sponge_xml(nodes, iterations), nworld=nworld, device=device)
   sim.sponge_model.fused_solve = {"auto": None, "fused": True, "shared": True, "colors": False}[solve]
-  sim.sponge_model.shared_solve = solve != "fused"
+  sim.sponge_model.shared_solve = solve == "shared"
   sim.check_every = 10**9
   sim.step(2)
   wp.synchronize_device(device)
@@ -63,7 +63,7 @@ def main():
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
   wp.init()
-  from mjsponge.sponge.solver import use_fused  # pylint: disable=import-outside-toplevel
+  from mjsponge.sponge.solver import use_fused, use_shared  # pylint: disable=import-outside-toplevel
   device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
   results = {"device": str(device), "device_name": device.name, "cases": []}
   for case, solve in ((c, s) for c in args.cases for s in args.solve):
@@ -78,11 +78,12 @@ def main():
       "ms_per_step_at_10_iterations": t_hi, "ms_per_iteration": per_iter,
       "tet_solves_per_s": view.block.lattice.ntet * nworld / (per_iter * 1e-3), "graph": sim._graph is not None,
       "solve": solve, "fused": bool(use_fused(sim.sponge_model, device, nworld, captured=sim._graph is not None)),
+      "shared": bool(use_shared(sim.sponge_model, device)),
     }
     results["cases"].append(r)
     results_file.save(args.out, results)
     print(f"sponge {r['nodes']:>7d} nodes x {nworld:<4d} {per_iter:8.3f} ms/iteration  {t_hi:8.2f} ms/step (10 it, "
-          f"{sim.nsubstep} substeps)  {r['tet_solves_per_s'] / 1e6:8.1f} M tet solves/s  graph={r['graph']} fused={r['fused']}", flush=True)
+          f"{sim.nsubstep} substeps)  {r['tet_solves_per_s'] / 1e6:8.1f} M tet solves/s  graph={r['graph']} fused={r['fused']} shared={r['shared']}", flush=True)
 
 
 if __name__ == "__main__":

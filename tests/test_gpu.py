@@ -39,9 +39,9 @@ def test_fused_solve_matches_the_colour_launches_on_the_card(shared):
   launches.sponge_model.fused_solve = False
   fused.sponge_model.fused_solve = True
   fused.sponge_model.shared_solve = shared
-  from mjsponge.sponge.solver import SHARED_NODES  # pylint: disable=import-outside-toplevel
+  from mjsponge.sponge.solver import use_shared  # pylint: disable=import-outside-toplevel
 
-  assert not shared or fused.sponge_model.nnode <= SHARED_NODES
+  assert use_shared(fused.sponge_model, fused.device) == shared
   for sim in (launches, fused):
     sim.sponges["sponge"].set_velocities(np.array([0.2, 0.0, -0.1]))
     sim.step(30)
@@ -65,13 +65,15 @@ def test_views_on_the_card_alias_the_state():
 
 
 @cuda
-def test_pore_walks_shared_by_lanes_match_one_thread_per_particle():
+@pytest.mark.parametrize("lanes", [2, 8, 32])
+def test_pore_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
   """The pore kernels' lanes (`mjsponge.lanes`) sum each particle's nodes in another order than one
   thread does, and nothing else: the wet sponge moves the same either way."""
   path = os.path.join(ROOT, "models", "ball_on_wet_sponge.xml")
   one, shared = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
   assert shared.pores.lanes > 1, "the lanes rule gave this scene one thread per particle"
   one.pores.lanes = 1
+  shared.pores.lanes = lanes
   for sim in (one, shared):
     sim.step(20)
   for kind in ("fluids", "sponges"):

@@ -670,6 +670,26 @@ def test_fused_solve_matches_the_colour_launches_with_sponges_in_contact():
     np.testing.assert_array_equal(launches.sponges[name].positions(), fused.sponges[name].positions())
 
 
+def test_shared_solve_matches_the_fused_solve():
+  """`solve_shared` (the fused solve on one world's copies of its nodes, in shared memory on CUDA,
+  a static buffer here) indexes, copies in and copies out as the fused solve reads the arrays: bit
+  for bit on the CPU, with pins, the floor and the two sponges' pushes at work."""
+  from test_selfcontact import STACK
+
+  for scene in (os.path.join(ROOT, "models", "sponge_hang.xml"), STACK):
+    shared, fused = (mjsponge.load(scene, nworld=2, device="cpu") for _ in range(2))
+    for sim, flag in ((shared, True), (fused, False)):
+      sim.sponge_model.fused_solve = True
+      sim.sponge_model.shared_solve = flag
+      for view in sim.sponges.values():
+        view.set_velocities(np.array([0.2, 0.0, -0.1]))
+      sim.step(30)
+    for name, view in fused.sponges.items():
+      assert np.abs(view.positions() - view.rest_positions()).max() > 1e-4
+      np.testing.assert_array_equal(shared.sponges[name].positions(), view.positions())
+    np.testing.assert_array_equal(shared.body_wrench(), fused.body_wrench())
+
+
 BAD_START = """
 <mujoco><extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
   <worldbody>

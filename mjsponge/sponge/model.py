@@ -97,7 +97,7 @@ class SpongeModel:
   block_mass: np.ndarray = None  # (1 or nworld, nsponge) dry masses, kg (float64)
   color_start_d: wp.array = None  # color_start on the device
   fused_solve: bool = None  # None: `sponge.solver.use_fused` decides (device, graph capture, size)
-  shared_solve: bool = True  # on CUDA the fused solve holds a world's nodes in shared memory where they fit
+  shared_solve: bool = False  # the fused solve with a world's nodes in shared memory (`sponge.solver.use_shared`)
 
   @property
   def damped(self) -> bool:

@@ -434,11 +434,25 @@ def solve_fused(
           poses, inv_mass, x_prev, bvh, dx, lam, body_impulse, push)
 
 
-SHARED_NODES = wp.constant(1536)  # nodes per world solve_shared holds: 42 KB of shared memory
+SHARED_NODES = wp.constant(1536)  # nodes per world solve_shared holds: 42 KB of shared memory (7 floats a node)
 
 
-# its own module: compiled for CUDA only, where it runs (the CPU has no faster memory to copy to)
-@wp.kernel(module="unique")
+@wp.func_native(f"""#if defined(__CUDA_ARCH__)
+__shared__ float nodes[{7 * SHARED_NODES}];
+#else
+static float nodes[{7 * SHARED_NODES}];  // the CPU runs one block at a time, one thread each
+#endif
+return (uint64_t)(&nodes[0]);
+""")
+def _shared_nodes() -> wp.uint64:
+  """The block's shared buffer for one world's nodes: x_prev (SHARED_NODES vec3), then dx, then the
+  inverse masses. Plain loads and stores: Warp's shared tiles end every element store with a
+  block barrier, which threads storing different numbers of elements must not reach."""
+  ...
+
+
+# its own module, so the CPU compiles it only where asked to run it (`SpongeModel.shared_solve`)
+@wp.kernel(module="unique", enable_backward=False)
 def solve_shared(
   # Model:
   tets: TetModel,
@@ -468,9 +482,10 @@ def solve_shared(
   memory for the solve: every colour phase waits on the nodes its tets read, and shared memory
   answers in tens of cycles where global memory takes hundreds."""
   worldid, lane = wp.tid()
-  sx = wp.tile_zeros(shape=SHARED_NODES, dtype=wp.vec3, storage="shared")
-  sd = wp.tile_zeros(shape=SHARED_NODES, dtype=wp.vec3, storage="shared")
-  sw = wp.tile_zeros(shape=SHARED_NODES, dtype=float, storage="shared")
+  buf = _shared_nodes()
+  sx = wp.array(ptr=buf, shape=(SHARED_NODES,), dtype=wp.vec3)
+  sd = wp.array(ptr=buf + wp.uint64(12 * SHARED_NODES), shape=(SHARED_NODES,), dtype=wp.vec3)
+  sw = wp.array(ptr=buf + wp.uint64(24 * SHARED_NODES), shape=(SHARED_NODES,), dtype=float)
   base = worldid * nnode
   k = lane
   while k < nnode:
@@ -620,6 +635,13 @@ def use_fused(model: SpongeModel, device, nworld: int = 1, captured: bool | None
   return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
 
 
+def use_shared(model: SpongeModel, device) -> bool:
+  """Whether the fused solve runs as `solve_shared`: if `SpongeModel.shared_solve` asks for it and
+  a world's nodes fit (SHARED_NODES). Off by default until it has been timed and checked on a card
+  (the CPU runs it too, for its tests)."""
+  return bool(model.shared_solve) and model.nnode <= SHARED_NODES
+
+
 def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
   """`iterations` sweeps of the 24 conflict-free colour passes, the rigid contacts and the
   sponges' surfaces pushed out of each other (`selfcontact`): launches per colour and sweep, or
@@ -630,7 +652,7 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
     nlane = FUSED_BLOCK if dev.is_cuda else 1
     sc = state.surfaces
     wp.launch_tiled(
-      solve_shared if dev.is_cuda and model.shared_solve and nn <= SHARED_NODES else solve_fused, dim=[nw], block_dim=nlane,
+      solve_shared if use_shared(model, dev) else solve_fused, dim=[nw], block_dim=nlane,
       inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, model.iterations, model.color_start_d,
               sc.surf, model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.bvh.id, state.dx, state.lam,
               body_impulse, sc.corr],
