@@ -434,20 +434,22 @@ def solve_fused(
           poses, inv_mass, x_prev, bvh, dx, lam, body_impulse, push)
 
 
-SHARED_NODES = wp.constant(1536)  # nodes per world solve_shared holds: 42 KB of shared memory (7 floats a node)
+# nodes per world solve_shared holds: dx and the inverse mass, 16 KB of shared memory (a block may
+# have 48 KB of static shared memory, and the BVH queries of the surfaces' pushes take 32 KB)
+SHARED_NODES = wp.constant(1000)
 
 
 @wp.func_native(f"""#if defined(__CUDA_ARCH__)
-__shared__ float nodes[{7 * SHARED_NODES}];
+__shared__ float nodes[{4 * SHARED_NODES}];
 #else
-static float nodes[{7 * SHARED_NODES}];  // the CPU runs one block at a time, one thread each
+static float nodes[{4 * SHARED_NODES}];  // the CPU runs one block at a time, one thread each
 #endif
 return (uint64_t)(&nodes[0]);
 """)
 def _shared_nodes() -> wp.uint64:
-  """The block's shared buffer for one world's nodes: x_prev (SHARED_NODES vec3), then dx, then the
-  inverse masses. Plain loads and stores: Warp's shared tiles end every element store with a
-  block barrier, which threads storing different numbers of elements must not reach."""
+  """The block's shared buffer for one world's nodes: dx (SHARED_NODES vec3), then the inverse
+  masses. Plain loads and stores: Warp's shared tiles end every element store with a block
+  barrier, which threads storing different numbers of elements must not reach."""
   ...
 
 
@@ -478,18 +480,18 @@ def solve_shared(
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
   push: wp.array(dtype=wp.vec3),  # (nworld * nsurf,) scratch
 ):
-  """solve_fused with the world's nodes (start, displacement, inverse mass) copied into shared
-  memory for the solve: every colour phase waits on the nodes its tets read, and shared memory
-  answers in tens of cycles where global memory takes hundreds."""
+  """solve_fused with the world's displacements and inverse masses copied into shared memory for
+  the solve: every colour phase waits on the nodes its tets read and write, and shared memory
+  answers in tens of cycles where global memory takes hundreds. The start positions, read once per
+  tet and never written, stay in global memory (a view of this world's)."""
   worldid, lane = wp.tid()
-  buf = _shared_nodes()
-  sx = wp.array(ptr=buf, shape=(SHARED_NODES,), dtype=wp.vec3)
-  sd = wp.array(ptr=buf + wp.uint64(12 * SHARED_NODES), shape=(SHARED_NODES,), dtype=wp.vec3)
-  sw = wp.array(ptr=buf + wp.uint64(24 * SHARED_NODES), shape=(SHARED_NODES,), dtype=float)
   base = worldid * nnode
+  buf = _shared_nodes()
+  sd = wp.array(ptr=buf, shape=(SHARED_NODES,), dtype=wp.vec3)
+  sw = wp.array(ptr=buf + wp.uint64(12 * SHARED_NODES), shape=(SHARED_NODES,), dtype=float)
+  sx = wp.array(ptr=x_prev.ptr + wp.uint64(12 * base), shape=(nnode,), dtype=wp.vec3)
   k = lane
   while k < nnode:
-    sx[k] = x_prev[base + k]
     sd[k] = dx[base + k]
     sw[k] = inv_mass[base + k]
     k += nlane
