@@ -22,8 +22,6 @@ nodes of a pair with different numbers of contacts do not push equally.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import warp as wp
 
@@ -70,13 +68,13 @@ def push_node(
   sponge: wp.array(dtype=int),  # (nnode,) sponge of each node
   friction: wp.array2d(dtype=float),  # (1 or nworld, nnode)
   rest: wp.array(dtype=wp.vec3),  # (nnode,) load positions
-  base: int,  # the world's first node in inv_mass, x_prev and dx (0 for one world's copies)
+  base: int,  # the world's first node in inv_mass, x_prev and dx (0 for views of one world's)
   bvh: wp.uint64,
   worldid: int,
   s: int,
-  inv_mass: Any,
-  x_prev: Any,
-  dx: Any,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
 ):
   """Surface node s's push out of the spheres it overlaps, averaged over them."""
   nsurf = surf.node.shape[0]

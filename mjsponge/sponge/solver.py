@@ -15,8 +15,6 @@ Equations: docs/physics.md, "Sponge".
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import warp as wp
 
@@ -66,15 +64,15 @@ def _solve_tet(
   dt: float,
   worldid: int,
   poses: ColliderPoses,
-  inv_mass: Any,
-  xp: Any,
-  d: Any,
+  inv_mass: wp.array(dtype=float),
+  xp: wp.array(dtype=wp.vec3),
+  d: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d.
-  inv_mass, xp and d hold the nodes as arrays over worlds (base: the world's first node) or as
-  one world's copies in shared memory (base 0).
+  inv_mass, xp and d hold the nodes of every world (base: this world's first node) or views of
+  this world's alone (base 0: `solve_shared`'s copies in shared memory).
 
   The four nodes stay in registers across the seven projections and are read and written once:
   the projections depend on each other, so a global round trip per projection made a colour
@@ -264,9 +262,9 @@ def _contact_node(
   worldid: int,
   k: int,
   poses: ColliderPoses,
-  inv_mass: Any,
-  x_prev: Any,
-  dx: Any,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   """Pushes node k (at x_prev + dx) out of rigid geoms with Coulomb friction; the geom's body gets
@@ -350,7 +348,7 @@ def _sweeps(
   colliders: Colliders,
   ncollider: int,
   nnode: int,
-  base: int,  # the world's first node in inv_mass, x_prev and dx (0 for one world's copies)
+  base: int,  # the world's first node in inv_mass, x_prev and dx (0 for views of one world's)
   margin: float,
   iterations: int,
   color_start: wp.array(dtype=int),
@@ -361,10 +359,10 @@ def _sweeps(
   worldid: int,
   lane: int,
   poses: ColliderPoses,
-  inv_mass: Any,
-  x_prev: Any,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
   bvh: wp.uint64,
-  dx: Any,
+  dx: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
   push: wp.array(dtype=wp.vec3),
