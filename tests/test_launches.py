@@ -94,11 +94,12 @@ def test_the_fused_solve_launches_once_per_substep(wet):
   assert nonempty == lattice.NCOLOR
 
 
-def test_a_captured_step_runs_the_colour_launches(wet, monkeypatch):
-  """On CUDA the solve runs as colour launches while the step is captured in a CUDA graph
-  (replayed, they beat the fused block at every size measured on an H200, NOTES.md), as the fused
-  launch when launched eagerly where its colours fit one block, and always fused on the CPU.
-  Devices stubbed; the block's size limit raised so that this sponge counts as small."""
+def test_a_captured_step_runs_the_colour_launches_beyond_a_few_worlds(wet, monkeypatch):
+  """On CUDA the solve runs as the fused launch where its colours fit one block, for up to
+  FUSED_MAX_WORLDS worlds launched eagerly and FUSED_MAX_WORLDS_CAPTURED while the step is captured
+  in a CUDA graph (replayed, the colour launches win beyond a few worlds: NOTES.md, H100
+  2026-12-22), as colour launches otherwise, and always fused on the CPU. Devices stubbed; the
+  block's size limit raised so that this sponge counts as small, then lowered under it."""
   from types import SimpleNamespace
 
   from mjsponge.sponge import solver
@@ -107,8 +108,15 @@ def test_a_captured_step_runs_the_colour_launches(wet, monkeypatch):
   monkeypatch.setattr(wet.sponge_model, "fused_solve", None)
   model = wet.sponge_model
   cuda = lambda capturing: SimpleNamespace(is_cuda=True, is_capturing=capturing)  # noqa: E731
+  assert solver.FUSED_MAX_WORLDS_CAPTURED < solver.FUSED_MAX_WORLDS
   assert solver.use_fused(model, cuda(False))
-  assert not solver.use_fused(model, cuda(True))
-  assert not solver.use_fused(model, cuda(False), captured=True)
+  assert solver.use_fused(model, cuda(True))
+  assert solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS)
   assert not solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS + 1)
+  assert solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED)
+  assert not solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1)
+  assert not solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1, captured=True)
+  monkeypatch.setattr(solver, "FUSED_MAX_COLOR", int(np.max(np.diff(model.color_start))) - 1)
+  assert not solver.use_fused(model, cuda(True))
+  assert not solver.use_fused(model, cuda(False))
   assert solver.use_fused(model, SimpleNamespace(is_cuda=False, is_capturing=True))

@@ -614,25 +614,37 @@ FUSED_BLOCK = 256  # threads per world in the fused solve
 # Measured again on an H200 on 2026-12-21 with the step replayed from a CUDA graph (surfaces'
 # spheres in the solve since 2026-12-18; benchmarks/results/sponge_h200_2026-12-21.json): 1,625
 # nodes x 1 world 0.099 / 0.071, x 256 worlds 0.203 / 0.178; 12,479 nodes x 1 0.642 / 0.077. From
-# a graph a launch costs a few microseconds, so the colour launches win at every size measured.
+# a graph a launch costs a few microseconds, so the colour launches won at every size measured there
+# (a free sponge, no geoms near it).
+# Measured on an H100 on 2026-12-22, step replayed from a graph, in one run
+# (benchmarks/results/robot_h100_2026-12-22b.json, kernels_h100_2026-12-22.json): the Panda's
+# 557-node sponge (largest colour 90 tets), ms per MuJoCo step, fused / colour launches: 1 world
+# 11.49 / 13.13, 16 worlds 11.91 / 16.07, 256 worlds 24.19 / 21.99, 1,024 worlds 94.4 / 58.3; the
+# paper scene (996 nodes, largest colour 180) at 1 world 26.09 / 26.78. sponge.py's 1,625-node
+# cube (largest colour 288, two sweeps of the block per colour) 0.098 / 0.068 ms per iteration.
+# The colour launches' tiny kernels each wait on their own launch from the graph (10.8 us per
+# solver launch in the Panda's step), so for a few worlds with colours that fit the block the
+# fused launch wins even captured.
 FUSED_MAX_COLOR = FUSED_BLOCK  # tets in the largest colour
 FUSED_MAX_WORLDS = 256
+FUSED_MAX_WORLDS_CAPTURED = 16
 
 
 def use_fused(model: SpongeModel, device, nworld: int = 1, captured: bool | None = None) -> bool:
   """Whether `solve` runs as one launch per substep (`SpongeModel.fused_solve` overrides the
   measured rule: always on the CPU, where a launch runs its threads in turn, so one launch does
-  the colour launches' work in their order without their overhead; on CUDA, colour launches when
-  the step is captured in a CUDA graph (`Simulation.step` captures it), else one launch where its
-  largest colour has at most FUSED_MAX_COLOR tets and there are at most FUSED_MAX_WORLDS worlds).
+  the colour launches' work in their order without their overhead; on CUDA, one launch where its
+  largest colour has at most FUSED_MAX_COLOR tets and there are at most FUSED_MAX_WORLDS worlds,
+  or FUSED_MAX_WORLDS_CAPTURED while the step is captured in a CUDA graph (`Simulation.step`
+  captures it), else colour launches).
   captured: whether the solve is being captured (None: ask the device)."""
   if model.fused_solve is not None:
     return bool(model.fused_solve)
   if not device.is_cuda:
     return True
-  if (device.is_capturing if captured is None else captured):
-    return False
-  return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= FUSED_MAX_WORLDS
+  captured = device.is_capturing if captured is None else captured
+  most = FUSED_MAX_WORLDS_CAPTURED if captured else FUSED_MAX_WORLDS
+  return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= most
 
 
 def use_shared(model: SpongeModel, device) -> bool:
