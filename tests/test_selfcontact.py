@@ -300,3 +300,25 @@ def test_pairs_of_one_sponge_near_at_rest_are_skipped_and_no_others():
     # apart along x, each by a share of the 0.3-spacing overlap (averaged with the other spheres b
     # now overlaps around a)
     assert ca[0] < -0.05 * spacing and cb[0] > 0.05 * spacing, (b, ca, cb)
+
+
+def _one_box(size):
+  return f"""<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+<worldbody><body name="odd" pos="0 0 0.05"><plugin plugin="mjsponge.sponge"><config key="size" value="{size}"/>
+  <config key="spacing" value="0.01"/></plugin></body></worldbody></mujoco>"""
+
+
+def test_surface_triangles_the_spheres_do_not_cover_are_reported():
+  """A box a whole number of spacings long has surface triangles half a spacing from their nearest
+  corner, inside the spheres' 0.6; one of 4.3 x 3.1 x 2.7 cm has triangles 0.675 spacings out along
+  its faces (measured), through which another node could pass: the load warns, naming the sponge."""
+  import warnings
+
+  with warnings.catch_warnings():
+    warnings.simplefilter("error")
+    sim = mjsponge.load(_one_box("0.02 0.02 0.01"), device="cpu")
+  assert selfcontact.uncovered(sim.sponges["odd"].block.lattice).max() == pytest.approx(0.5, abs=1e-6)
+  with pytest.warns(UserWarning, match=r"sponge 'odd': \d+ of its \d+ surface triangles reach up to 0.6[5-9]") as rec:
+    sim = mjsponge.load(_one_box("0.0215 0.0155 0.0135"), device="cpu")
+  r = selfcontact.uncovered(sim.sponges["odd"].block.lattice)
+  assert r.max() > selfcontact.COVER and f"{int((r > selfcontact.COVER).sum())} of its {len(r)}" in str(rec[0].message)

@@ -285,6 +285,7 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
       lat = lattice.build(shape, l)
     except ValueError as e:
       raise ConfigError(source, s.body, "spacing", str(e)) from None
+    selfcontact.warn_uncovered(lat, source, s.body)
     world = lat.rest @ s.xmat.T + s.xpos
     start = sum(len(r) for r in rests)
     pc, pl, held = _pins(s, world, colliders, mjm, mjd, source, device)

@@ -22,6 +22,8 @@ nodes of a pair with different numbers of contacts do not push equally.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import warp as wp
 
@@ -32,6 +34,37 @@ RADIUS = 0.3  # spacings: the sphere of a surface node
 # (tests/test_selfcontact.py::test_a_bar_pressed_deep_into_a_slab_holds_steady)
 REST_APART = 2.0
 REACH = 0.3  # spacings a node may move within a solve and still find its contacts
+# spacings: a point of a surface triangle this far from its nearest corner is covered by the
+# corners' spheres against another node's (two radii)
+COVER = 2 * RADIUS
+
+
+def uncovered(lat) -> np.ndarray:
+  """(ntri,) how far, in spacings, each surface triangle of a lattice reaches from its nearest
+  corner: the circumradius, or half the longest edge where the triangle is obtuse. Above COVER a
+  node can pass through the triangle between the spheres of its corners."""
+  x, t = lat.rest, lat.surface
+  a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
+  edges = np.stack([np.linalg.norm(b - c, axis=1), np.linalg.norm(c - a, axis=1), np.linalg.norm(a - b, axis=1)], 1)
+  area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+  circum = np.prod(edges, 1) / np.maximum(2.0 * area2, 1e-30)
+  sq = np.sort(edges**2, 1)
+  obtuse = sq[:, 2] > sq[:, 0] + sq[:, 1]
+  return np.where(obtuse, 0.5 * np.sqrt(sq[:, 2]), circum) / lat.spacing
+
+
+def warn_uncovered(lat, source: str, body: str):
+  """Warns where a sponge's surface has triangles its contact spheres do not cover (a box whose
+  size is not a whole number of spacings has them along its faces)."""
+  r = uncovered(lat)
+  wide = r > COVER + 1e-6
+  if wide.any():
+    warnings.warn(
+      f"mjsponge: {source}: sponge '{body}': {int(wide.sum())} of its {len(r)} surface triangles reach up to "
+      f"{r.max():.2f} spacings from their nearest corner, past the {COVER:.1f} its contact spheres cover, so another "
+      f"sponge (or a fold of this one) can pass through them there; a box size that is a whole number of spacings has none",
+      stacklevel=2,
+    )
 
 
 @wp.struct
