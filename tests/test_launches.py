@@ -116,6 +116,7 @@ def test_a_captured_step_runs_the_colour_launches_beyond_a_few_worlds(wet, monke
   assert solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED)
   assert not solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1)
   assert not solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1, captured=True)
+  assert solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1, captured=False)
   monkeypatch.setattr(solver, "FUSED_MAX_COLOR", int(np.max(np.diff(model.color_start))) - 1)
   assert not solver.use_fused(model, cuda(True))
   assert not solver.use_fused(model, cuda(False))

@@ -310,8 +310,9 @@ def _one_box(size):
 
 def test_surface_triangles_the_spheres_do_not_cover_are_reported():
   """A box a whole number of spacings long has surface triangles half a spacing from their nearest
-  corner, inside the spheres' 0.6; one of 4.3 x 3.1 x 2.7 cm has triangles 0.675 spacings out along
-  its faces (measured), through which another node could pass: the load warns, naming the sponge."""
+  corner, inside the spheres' 0.6; one of 4.3 x 3.1 x 2.7 cm has 24 triangles that reach 0.67
+  spacings (measured, and checked against sampling each triangle), through which another node could
+  pass: the load warns, naming the sponge."""
   import warnings
 
   with warnings.catch_warnings():
@@ -320,5 +321,4 @@ def test_surface_triangles_the_spheres_do_not_cover_are_reported():
   assert selfcontact.uncovered(sim.sponges["odd"].block.lattice).max() == pytest.approx(0.5, abs=1e-6)
   with pytest.warns(UserWarning, match=r"sponge 'odd': \d+ of its \d+ surface triangles reach up to 0.6[5-9]") as rec:
     sim = mjsponge.load(_one_box("0.0215 0.0155 0.0135"), device="cpu")
-  r = selfcontact.uncovered(sim.sponges["odd"].block.lattice)
-  assert r.max() > selfcontact.COVER and f"{int((r > selfcontact.COVER).sum())} of its {len(r)}" in str(rec[0].message)
+  assert "sponge 'odd': 24 of its 208 surface triangles" in str(rec[0].message)

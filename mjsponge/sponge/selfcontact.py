@@ -41,28 +41,35 @@ COVER = 2 * RADIUS
 
 def uncovered(lat) -> np.ndarray:
   """(ntri,) how far, in spacings, each surface triangle of a lattice reaches from its nearest
-  corner: the circumradius, or half the longest edge where the triangle is obtuse. Above COVER a
-  node can pass through the triangle between the spheres of its corners."""
+  corner (the largest distance from a point of the triangle to the corner nearest it): the
+  circumradius where no angle is obtuse; else the farther of the points where the two shorter
+  edges' perpendicular bisectors cross the longest edge. Above COVER a node can pass through the
+  triangle between the spheres of its corners."""
   x, t = lat.rest, lat.surface
-  a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
-  edges = np.stack([np.linalg.norm(b - c, axis=1), np.linalg.norm(c - a, axis=1), np.linalg.norm(a - b, axis=1)], 1)
-  area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
-  circum = np.prod(edges, 1) / np.maximum(2.0 * area2, 1e-30)
-  sq = np.sort(edges**2, 1)
-  obtuse = sq[:, 2] > sq[:, 0] + sq[:, 1]
-  return np.where(obtuse, 0.5 * np.sqrt(sq[:, 2]), circum) / lat.spacing
+  p0, p1, p2 = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
+  sq = np.sort(np.stack([np.sum((p1 - p2) ** 2, 1), np.sum((p2 - p0) ** 2, 1), np.sum((p0 - p1) ** 2, 1)], 1), 1)
+  a2, b2, c2 = sq[:, 0], sq[:, 1], sq[:, 2]  # c the longest edge
+  a, b, c = np.sqrt(a2), np.sqrt(b2), np.sqrt(c2)
+  area2 = np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
+  circum = a * b * c / np.maximum(2.0 * area2, 1e-30)
+  # on the longest edge, b / (2 cos A) from the corner where b meets it (and a / (2 cos B) from the
+  # other) is as far from that corner as from the opposite one
+  with np.errstate(divide="ignore", invalid="ignore"):
+    along = np.maximum(b2 * c / (b2 + c2 - a2), a2 * c / (a2 + c2 - b2))
+  obtuse = c2 > a2 + b2
+  return np.where(obtuse, along, circum) / lat.spacing
 
 
 def warn_uncovered(lat, source: str, body: str):
-  """Warns where a sponge's surface has triangles its contact spheres do not cover (a box whose
-  size is not a whole number of spacings has them along its faces)."""
+  """Warns where a sponge's surface has triangles its contact spheres do not cover against a node
+  of its own spacing (a finer sponge's spheres cover less: r_i + r_j)."""
   r = uncovered(lat)
   wide = r > COVER + 1e-6
   if wide.any():
     warnings.warn(
       f"mjsponge: {source}: sponge '{body}': {int(wide.sum())} of its {len(r)} surface triangles reach up to "
       f"{r.max():.2f} spacings from their nearest corner, past the {COVER:.1f} its contact spheres cover, so another "
-      f"sponge (or a fold of this one) can pass through them there; a box size that is a whole number of spacings has none",
+      f"sponge (or a fold of this one) can pass through them there (a box whose size is a whole number of spacings has none)",
       stacklevel=2,
     )
 

@@ -616,7 +616,7 @@ FUSED_BLOCK = 256  # threads per world in the fused solve
 # nodes x 1 world 0.099 / 0.071, x 256 worlds 0.203 / 0.178; 12,479 nodes x 1 0.642 / 0.077. From
 # a graph a launch costs a few microseconds, so the colour launches won at every size measured there
 # (a free sponge, no geoms near it).
-# Measured on an H100 on 2026-12-22, step replayed from a graph, in one run
+# Measured on H100s on 2026-12-22 (two calls), step replayed from a graph
 # (benchmarks/results/robot_h100_2026-12-22b.json, kernels_h100_2026-12-22.json): the Panda's
 # 557-node sponge (largest colour 90 tets), ms per MuJoCo step, fused / colour launches: 1 world
 # 11.49 / 13.13, 16 worlds 11.91 / 16.07, 256 worlds 24.19 / 21.99, 1,024 worlds 94.4 / 58.3; the
