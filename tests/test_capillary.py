@@ -77,15 +77,19 @@ RISE_POOL = """
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("water, lattice", [(0.01, 0.005), (0.005, 0.01), (0.005, 0.005)],
-                         ids=["water1cm-lattice5mm", "water5mm-lattice1cm", "water5mm-lattice5mm"])
+@pytest.mark.parametrize("water, lattice", [
+  pytest.param(0.01, 0.005, id="water1cm-lattice5mm"),
+  pytest.param(0.005, 0.01, id="water5mm-lattice1cm"),
+  # 510 s of CI on its own (2026-12-22), which took the suite to 34 minutes: run with --validation
+  pytest.param(0.005, 0.005, id="water5mm-lattice5mm", marks=pytest.mark.validation),
+])
 def test_capillary_rise_does_not_depend_on_resolution(water, lattice):
   # sponge_in_water.xml's column (p_c / (rho g) = 8 cm; 6.9 cm at 1 cm and 1 cm) in a 12 cm pool, at
   # the other resolutions. Water at 5 mm in a 1 cm lattice rose 3.0 cm while the suction kernel
   # was the water's (support = one spacing of the lattice); it is now at least two spacings.
   # The rise does not depend on the column's stiffness: it solves once per substep (`solves`); with
   # the 4-7 solves its stress wave asks for, the 5 mm lattices took 14 and 17 minutes of CI.
-  # CPU: about 4, 4 and 7 minutes with both cores busy.
+  # CPU: about 4, 4 and 8.5 minutes with both cores busy (the last runs with --validation).
   xml = RISE_POOL.format(name=f"{water}_{lattice}", walls=pool_walls(0.0, 0.0, 0.06, 0.04, "w_"), water=water, lattice=lattice)
   sim = mjsponge.load(xml, device="cpu")
   pc = sim.sponges["sponge"].block.config["suction"]
