@@ -16,7 +16,8 @@ def pytest_addoption(parser):
 def pytest_collection_modifyitems(config, items):
   if config.getoption("--validation"):
     return
-  skip = pytest.mark.skip(reason="a finest-resolution validation: run with --validation")
+  skip = pytest.mark.skip(reason="the finest resolution of a validation (minutes on a CPU; the coarser ones run), "
+                                "left out of the suite's 30-minute CI budget: run with --validation")
   for item in items:
     if "validation" in item.keywords:
       item.add_marker(skip)
