@@ -104,9 +104,13 @@ def test_saturation_is_known_at_load_and_after_reset():
                    + sponge_body("dry", "0.1 0 0.0301", "0.02 0.02 0.02"), name="sat_at_load")
   sim = mjsponge.load(xml, device="cpu")
   wet0, dry0 = sim.sponges["wet"].saturation(), sim.sponges["dry"].saturation()
-  # what the first substep computes, up to the motion of one substep (the kernel is cut at the faces,
-  # so surface nodes read low)
-  assert wet0.mean() > 0.3, f"a sponge started full reads saturation {wet0.mean():.2f} before the first step"
+  # what the first substep computes, up to the motion of one substep. Full pores read full at the
+  # faces too: the reading is over the share of each node's kernel inside the sponge (before
+  # 2026-12-22, third session, face nodes of a full sponge read about a half and it sucked in water
+  # past its pores). 1 cm water samples the pores coarsely, so single nodes scatter.
+  surface = sim.sponges["wet"].block.lattice.surface_nodes
+  assert wet0.mean() > 0.9, f"a sponge started full reads saturation {wet0.mean():.2f} before the first step"
+  assert wet0[0, surface].mean() > 0.9, f"its faces read {wet0[0, surface].mean():.2f}"
   assert dry0.max() == 0.0
   sim.step(1)
   np.testing.assert_allclose(sim.sponges["wet"].saturation().mean(), wet0.mean(), atol=0.03)
@@ -395,7 +399,10 @@ def test_dam_break_carries_the_sponge_downstream():
   "start (no retention at saturation 1), and a second world held still lost the same water by dripping "
   "(measured with an earlier fill of 325 particles: 260 g held, 264 g twisted at "
   "1.2 s; in zero gravity both kept all 325 g). The 20% asked cannot tell wringing from drip; the test needs "
-  "the held world as its control (NOTES.md). The 27% it measured on the trimmed lattice was that drip"))
+  "the held world as its control (NOTES.md). The 27% it measured on the trimmed lattice was that drip. "
+  "With the over-full push (2026-12-22), a zero-gravity full turn still keeps all 325 particles while the "
+  "whole sponge's pore space falls 450 -> 412 g: p_c (s - 1) is about 24 Pa at 8% over-full, too weak to "
+  "drive water through the pores in a second"))
 def test_wringing_releases_water():
   sim = mjsponge.load(os.path.join(ROOT, "models", "wring.xml"), device="cpu")
   n0 = _count(sim)

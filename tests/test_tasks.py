@@ -170,12 +170,6 @@ def test_squeeze_over_the_bowl(squeezed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-  "with the ln J volume term the squeezed sponge holds 25 g in 23.3 g of pores (25.9 cm^3; 24.95 with "
-  "J - 1, which held 22 g) and has not drained 0.2 s later: its pores start 11% over-full (36 particles "
-  "for 32.4 g, the nearest even grid at 1 cm water), yet the pore water's SPH density reads 0.94-0.95 of "
-  "rest on average (every 1 cm particle's kernel reaches past the 2.6 cm sponge's faces), so no pressure "
-  "pushes the surplus out; NOTES.md"))
 def test_squeezed_sponge_holds_no_more_than_its_pores(squeezed):
   """The squeeze presses out what the squeezed pores cannot hold: after it the sponge holds no more
   than its pore space, and at least half the pore space it took has left. 36 particles of 1 g
@@ -183,7 +177,10 @@ def test_squeezed_sponge_holds_no_more_than_its_pores(squeezed):
   28-29 g while carried (no retention at saturation 1), so it is not quite full when the squeeze
   starts. Asked before 2026-12-18 (fourth session): out >= the pore space taken, which holds only
   for a full sponge. (A third of the water, asked earlier, was the trimmed lattice's figure:
-  softer at its faces, it was squeezed 31% against 23% by the same grip)"""
+  softer at its faces, it was squeezed 31% against 23% by the same grip.) Measured 2026-12-22
+  with the saturation over the kernel's rest share and the over-full push (docs/physics.md): 27 g
+  held as the squeeze starts in 30.5 g of pores, 21 g after it in 23.4 g; it took 7.1 g of pore
+  space and 6 g left. Before, the sponge read its full faces as half empty and held 25 g in 23.3 g."""
   r = squeezed
   removed = r["pores"] * (r["volume0"] - r["volume"])
   assert np.all(r["after"] <= r["pores"] * r["volume"]), (

@@ -53,6 +53,7 @@ class ControlNodes:
   h_suction: float  # suction kernel support, m
   x: wp.array(dtype=wp.vec3)  # (nworld * nnode,) node positions at the start of the substep
   volume: wp.array(dtype=float)  # (nnode,) the node's share of the lattice volume V_n, m^3 (0 if pinned)
+  coverage: wp.array(dtype=float)  # (nnode,) at rest, sum_k V_k W(X_n - X_k, h) over its sponge's nodes
   solid: wp.array2d(dtype=float)  # (1 or nworld, nnode) 1 - porosity
   surface: wp.array(dtype=int)  # (nnode,) 1 on the sponge's surface layer
   pressure: wp.array(dtype=float)  # (nworld * nnode,) control pressure, Pa (<= 0: suction)
@@ -71,6 +72,9 @@ class PoreMaterial:
   porosity: wp.array2d(dtype=float)
   drag_rate: wp.array2d(dtype=float)  # 1 / tau = nu porosity / permeability, 1/s
   ratio: wp.array2d(dtype=float)  # (h / tau) / (1 + h / tau) at the sponges' solve h
+
+
+COVERAGE_MIN = wp.constant(1.0e-3)  # a node's kernel share floor (an isolated node's own term is far above it)
 
 
 @wp.func
@@ -152,12 +156,19 @@ def node_pressure(
   pores: PoreMaterial,
   # State in:
   x_in: wp.array(dtype=wp.vec3),  # particles, sorted
+  chi_in: wp.array(dtype=float),
   cell_start_in: wp.array(dtype=int),
   cell_end_in: wp.array(dtype=int),
   # State out:
   saturation_out: wp.array(dtype=float),
 ):
-  """Saturation: the water's density around the node over porosity x rest density."""
+  """Saturation and control pressure. s is the water's density around the node over what full
+  pores give there: porosity x rest density x the share of the kernel its sponge filled at rest
+  (about one inside, a half at a face, less at edges and corners; without it a full sponge read
+  0.6-0.75 at 1 cm water and kept sucking in more than its pores hold). The pressure follows the
+  linear retention curve -p_c (1 - s) and, past full, goes on rising as p_c (s - 1), counted on
+  the water inside the sponge only (a face under water must not push the pool away), so over-full
+  pores push their surplus out."""
   worldid, k = wp.tid()
   mat = material[worldid % material.shape[0]]
   pw = worldid % pores.suction.shape[0]
@@ -165,16 +176,22 @@ def node_pressure(
   xn = nodes.x[n]
   h = params.h
   rho_f = float(0.0)
+  rho_in = float(0.0)
+  cover = wp.max(nodes.coverage[k], COVERAGE_MIN)
   nb = neighbourhood(grid, worldid, xn, 1)
   for q in range(nb.count):
     cell = neighbour_cell(grid, nb, q)
     for j in range(cell_start_in[cell], cell_end_in[cell]):
       d = wp.length(x_in[j] - xn)
       if d < h:
-        rho_f += cubic_w(d, h)
-  s = wp.clamp(mat.mass * rho_f / (pores.porosity[pw, k] * mat.rho0), 0.0, 1.0)
+        w = cubic_w(d, h)
+        rho_f += w
+        rho_in += w * wp.clamp((chi_in[j] / cover - 0.5) * 2.0, 0.0, 1.0)
+  full = pores.porosity[pw, k] * mat.rho0 * cover / mat.mass
+  s = wp.clamp(rho_f / full, 0.0, 1.0)
   saturation_out[n] = s
-  nodes.pressure[n] = -pores.suction[pw, k] * (1.0 - s)
+  pc = pores.suction[pw, k]
+  nodes.pressure[n] = -pc * (1.0 - s) + pc * wp.max(rho_in / full - 1.0, 0.0)
 
 
 @wp.kernel
@@ -533,6 +550,42 @@ def pore_water_specs(sponges: SpongeModel, water: WaterSpec, device, clearance=N
   return out
 
 
+@wp.kernel
+def _coverage(
+  grid: wp.uint64,
+  x: wp.array(dtype=wp.vec3),  # one sponge's rest nodes
+  volume: wp.array(dtype=float),
+  h: float,
+  out: wp.array(dtype=float),
+):
+  n = wp.tid()
+  xn = x[n]
+  c = float(0.0)
+  query = wp.hash_grid_query(grid, xn, h)
+  k = int(0)
+  while wp.hash_grid_query_next(query, k):
+    d = wp.length(x[k] - xn)
+    if d < h:
+      c += volume[k] * cubic_w(d, h)
+  out[n] = c
+
+
+def rest_coverage(sm: SpongeModel, volume: np.ndarray, h: float) -> np.ndarray:
+  """(nnode,) the share of each node's kernel (support h) that its sponge fills at rest: the
+  lattice's own kernel sum of the node volumes (pinned nodes' are zero). The node saturation
+  divides by it, so a full sponge reads one at its faces as inside."""
+  out = np.zeros(sm.nnode)
+  for b in sm.blocks:
+    x = wp.array(np.asarray(sm.rest[b.start : b.stop], dtype=np.float32), dtype=wp.vec3, device="cpu")
+    vol = wp.array(np.asarray(volume[b.start : b.stop], dtype=np.float32), dtype=float, device="cpu")
+    grid = wp.HashGrid(64, 64, 64, device="cpu")
+    grid.build(x, h)
+    c = wp.zeros(b.stop - b.start, dtype=float, device="cpu")
+    wp.launch(_coverage, dim=b.stop - b.start, inputs=[grid.id, x, vol, h], outputs=[c], device="cpu")
+    out[b.start : b.stop] = c.numpy()
+  return out
+
+
 def _f32(v: float) -> float:
   return float(np.float32(v))
 
@@ -563,6 +616,7 @@ class PoreCoupling:
     cn.reach = int(math.ceil(h_s / h - 1e-6))
     cn.x = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     cn.volume = wp.array(vol.astype(np.float32), dtype=float, device=device)
+    cn.coverage = wp.array(rest_coverage(sm, vol, h).astype(np.float32), dtype=float, device=device)
     cn.surface = wp.array(surface, dtype=int, device=device)
     cn.pressure = wp.zeros(nworld * nn, dtype=float, device=device)
     cn.force = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
@@ -615,7 +669,7 @@ class PoreCoupling:
     c = fs.cells
     wp.launch(
       node_pressure, dim=(self.nworld, self.nodes.nnode),
-      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, fs.x_sorted, c.cell_start, c.cell_end],
+      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, fs.x_sorted, self.chi, c.cell_start, c.cell_end],
       outputs=[ss.saturation], device=self.device,
     )
 

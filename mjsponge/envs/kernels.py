@@ -121,7 +121,7 @@ def _sponge_water(
   start: int,
   stop: int,
   fill: float,  # the pore volume the water's particles fill at rest over porosity x the lattice's volume
-  full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (<= 1 at faces)
+  full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (near one: the fill grid's sampling)
   porosity: wp.array(dtype=float),
   rho_water: wp.array(dtype=float),
   # In:
@@ -133,7 +133,7 @@ def _sponge_water(
 ):
   """Absorbed water of one sponge from its node saturations: fill phi rho0 sum_i (s_i / s_full,i) V_i
   (kg), the pore water that the saturation field says each node's volume V_i holds, each reading
-  over what it reads when full (the kernel is cut at the faces); and the mean s. The saturation is
+  over what it reads when full (the pore fill's particle grid samples it); and the mean s. The saturation is
   a density of water, so V_i is the node's current volume: with rest volumes a stretched sponge
   read 17% low and a squeezed one 24% high (Wring-v0, Squeeze-v0)."""
   w = wp.tid()

@@ -34,22 +34,24 @@ RANDOMIZE = ("reset", "init", "off")
 
 
 def _full_saturation(sim: Simulation, block):
-  """(nnode,) the saturation each node of `block` reads with its pores full, at rest: the SPH sum
-  is cut where the kernel leaves the sponge, so a face node of a full sponge reads about half and
-  a corner less (the absorbed-water observation divides by it); and the pore volume that the
-  water's particles fill at that resolution, m^3 (the lattice's own volume times the porosity,
-  less where the particle grid does not fit: a 1 cm grid fills a 3 cm thick sponge to 80%)."""
+  """(nnode,) the saturation each node of `block` reads with its pores full at rest, as the pore
+  fill's particles sample them (near one: the reading is already over the kernel's share inside
+  the sponge, `couplings.pores.rest_coverage`, and what is left is the particle grid's); and the
+  pore volume that the water's particles fill at that resolution, m^3 (the lattice's own volume
+  times the porosity, less where the particle grid does not fit: a 1 cm grid fills a 3 cm thick
+  sponge to 80%)."""
   from ..couplings.pores import pore_water  # pylint: disable=import-outside-toplevel
   from ..water.sph import cubic_w_host  # pylint: disable=import-outside-toplevel
 
   dx, h = float(sim.water_model.spacing), float(sim.water_model.params.h)
   rest = sim.sponge_model.rest[block.start : block.stop]
+  cover = np.maximum(sim.pores.nodes.coverage.numpy()[block.start : block.stop], 1e-3)
   pts = pore_water(rest, block.lattice.surface, block.config["porosity"], 1.0, dx, "cpu", sim.pore_clearance)
   out = np.zeros(len(rest))
   for a in range(0, len(rest), 256):
     w = cubic_w_host(np.linalg.norm(rest[a : a + 256, None, :] - pts[None], axis=2), h)
-    # particles of mass rho0 dx^3 at number density porosity / dx^3 read saturation dx^3 sum W / porosity
-    out[a : a + 256] = dx**3 * w.sum(1) / block.config["porosity"]
+    # particles of mass rho0 dx^3 at number density porosity / dx^3 read dx^3 sum W / (porosity coverage)
+    out[a : a + 256] = dx**3 * w.sum(1) / (block.config["porosity"] * cover[a : a + 256])
   return out, len(pts) * dx**3
 
 
