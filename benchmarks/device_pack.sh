@@ -4,7 +4,7 @@
 # the other wheels staged by ../shared/device/wheels.sh, and a Warp kernel cache built here by
 # benchmarks/aot_cache.py (CPU objects and sm_90 CUBINs), so the card compiles almost nothing.
 #
-#   bash ../shared/device/wheels.sh pytest pluggy iniconfig          # once: .devwheels/
+#   bash ../shared/device/wheels.sh gymnasium farama-notifications   # once: .devwheels/
 #   WARP_CACHE_PATH=/tmp/gpucache python benchmarks/aot_cache.py     # after kernel changes
 #   bash benchmarks/device_pack.sh /tmp/gpucache                     # .devpack/a, .devpack/b
 # Then, back to back on the device (the machine stays warm ~30 s between calls):
@@ -35,8 +35,15 @@ mv "$work/warp.tar.xz.0" .devpack/a/
 mv "$work/warp.tar.xz.1" "$work/kernels.tar.xz" .devpack/b/
 # MuJoCo Studio, GLFW and PyOpenGL serve MuJoCo's own viewer and OpenGL renderer, which the GPU run
 # does not use; leaving them out makes room for warp's second part.
+# pytest, pluggy, iniconfig, typing-extensions and cloudpickle are in the card's image already.
+# mujoco-warp goes with warp's first part so that each call stays under the device tool's 64 MiB
+# with the tracked tree (3.6 MB) beside it.
 for f in .devwheels/p3/*.whl; do
-  case $(basename "$f") in warp_lang*|mujoco_studio*|glfw*|pyopengl*) ;; *) cp "$f" .devpack/b/ ;; esac
+  case $(basename "$f") in
+    warp_lang*|mujoco_studio*|glfw*|pyopengl*|pytest*|pluggy*|iniconfig*|typing_extensions*|cloudpickle*) ;;
+    mujoco_warp*) cp "$f" .devpack/a/ ;;
+    *) cp "$f" .devpack/b/ ;;
+  esac
 done
 for p in a b; do
   cat > ".devpack/$p/stage.sh" <<'STAGE'

@@ -23,6 +23,8 @@ import time
 
 import warp as wp
 
+from mjsponge import lanes
+
 import render
 import results_file
 
@@ -180,6 +182,8 @@ def main():
   ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "shared", "colors"],
                   help="the sponge solve, each in turn: chosen by the rule (auto), one launch per substep (its nodes in global or, where "
                        "they fit, shared memory), one per colour")
+  ap.add_argument("--lanes", type=int, nargs="*", default=[None], metavar="L",
+                  help="the pore kernels' most threads per particle, each in turn (default: mjsponge.lanes.MAX_LANES)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
@@ -188,12 +192,15 @@ def main():
   bw = copy_bandwidth(device)
   res = {"device": str(device), "device_name": device.name, "copy_GB_per_s": bw, "scenes": []}
   print(f"copy bandwidth {bw:.0f} GB/s", flush=True)
-  for name, solve in ((n, s) for n in args.scenes for s in args.solve):
+  default_lanes = lanes.MAX_LANES
+  for name, solve, nl in ((n, s, l) for n in args.scenes for s in args.solve for l in args.lanes):
+    lanes.MAX_LANES = default_lanes if nl is None else nl  # read by lanes_for when the scene loads
     r = profile(name, device, args.steps, bw, solve)
     r["solve"] = solve
+    r["max_lanes"] = lanes.MAX_LANES
     res["scenes"].append(r)
     results_file.save(args.out, res)
-    print(f"{name} ({solve}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
+    print(f"{name} ({solve}, lanes <= {lanes.MAX_LANES}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
           f"{r['graph_ms_per_step']:.3f} ms, eager {r['eager_ms_per_step']:.3f} ms, kernels {r['gpu_ms_per_step']:.3f} ms in "
           f"{r['launches_per_step']:.0f} launches", flush=True)
     for g, row in sorted(r["groups"].items(), key=lambda kv: -kv[1]["gpu_ms"]):

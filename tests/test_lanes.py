@@ -13,10 +13,10 @@ def test_the_cpu_walks_with_one_thread():
 
 
 def test_few_particles_get_a_warp_each_and_many_get_one_thread():
-  assert lanes_for(CUDA, 100) == MAX_LANES
-  assert lanes_for(CUDA, 8000) == MAX_LANES
+  assert lanes_for(CUDA, 100) == MAX_LANES  # the squeeze scene: fastest at 32 on an H100
+  assert lanes_for(CUDA, 8000) == 8  # the paper scene: fastest at 8 (5.8 ms at 32, 3.0 at 8)
   assert lanes_for(CUDA, TARGET_THREADS) == 1
   assert lanes_for(CUDA, 1_000_000) == 1
-  for n in (20_000, 100_000):
+  for n in (3_000, 20_000, 50_000):
     lanes = lanes_for(CUDA, n)
     assert lanes & (lanes - 1) == 0 and n * lanes <= TARGET_THREADS < n * lanes * 2
