@@ -78,3 +78,15 @@ fi
 STAGE
 done
 du -sb .devpack/a .devpack/b
+# each call carries one part beside the tracked tree (and, with b, the plugin's .so): all of it
+# must stay within the device tool's 64 MiB
+tree=$(git ls-files -z | xargs -0 du -cb 2>/dev/null | tail -1 | cut -f1)
+so=$(du -cb mjsponge_plugin/*.so 2>/dev/null | tail -1 | cut -f1)
+for p in a b; do
+  extra=0; [ $p = b ] && extra=${so:-0}
+  total=$(( $(du -sb .devpack/$p | cut -f1) + tree + extra ))
+  if [ $total -gt $((64 * 1024 * 1024)) ]; then
+    echo "part $p with the tree is $total bytes, over the device tool's 64 MiB" >&2; exit 1
+  fi
+  echo "part $p with the tree: $total bytes of $((64 * 1024 * 1024))"
+done

@@ -170,7 +170,7 @@ def profile(name, device, steps, bandwidth, solve="auto"):
   out = {
     **render.describe(sim), "scene": name, "graph_ms_per_step": graph_ms, "eager_ms_per_step": eager_ms,
     "gpu_ms_per_step": sum(r["gpu_ms"] for r in groups.values()), "launches_per_step": sum(r["launches"] for r in groups.values()),
-    "groups": groups,
+    "groups": groups, "pore_lanes": sim.pores.lanes if sim.pores is not None else None,
   }
   return out
 
@@ -182,8 +182,9 @@ def main():
   ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "shared", "colors"],
                   help="the sponge solve, each in turn: chosen by the rule (auto), one launch per substep (its nodes in global or, where "
                        "they fit, shared memory), one per colour")
-  ap.add_argument("--lanes", type=int, nargs="*", default=[None], metavar="L",
-                  help="the pore kernels' most threads per particle, each in turn (default: mjsponge.lanes.MAX_LANES)")
+  ap.add_argument("--lanes", type=int, nargs="*", default=[None], choices=[1, 2, 4, 8, 16, 32], metavar="L",
+                  help="the pore kernels' most threads per particle (a power of two within a CUDA warp), each in turn "
+                       "(default: mjsponge.lanes.MAX_LANES); the rule may give a scene fewer")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
@@ -199,8 +200,9 @@ def main():
     r["solve"] = solve
     r["max_lanes"] = lanes.MAX_LANES
     res["scenes"].append(r)
+    lanes.MAX_LANES = default_lanes
     results_file.save(args.out, res)
-    print(f"{name} ({solve}, lanes <= {lanes.MAX_LANES}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
+    print(f"{name} ({solve}, lanes {r['pore_lanes']} of at most {r['max_lanes']}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
           f"{r['graph_ms_per_step']:.3f} ms, eager {r['eager_ms_per_step']:.3f} ms, kernels {r['gpu_ms_per_step']:.3f} ms in "
           f"{r['launches_per_step']:.0f} launches", flush=True)
     for g, row in sorted(r["groups"].items(), key=lambda kv: -kv[1]["gpu_ms"]):

@@ -19,7 +19,7 @@ MAX_LANES = 32  # one CUDA warp
 # node (one cell lookup each) do not pay the lanes' overhead many times over. Measured on an H100
 # (2026-12-22, benchmarks/kernels.py --lanes): the paper scene's 8,000 particles took 5.8 ms of
 # pore kernels per step at 32 lanes, 3.0 at 8 and 3.1 at 2; the squeeze scene's 100 took 1.3 ms at
-# 32, 2.5 at 8 and 6.6 at 2. 2^16 gives each of them its fastest.
+# 32, 2.5 at 8 and 6.6 at 2. Of the lanes measured, 2^16 gives each of them its fastest.
 TARGET_THREADS = 1 << 16
 
 

@@ -291,11 +291,13 @@ class Simulation:
 
   def _prime_saturation(self):
     """The sponges' saturation for the state as it stands (after load or reset), so that it does
-    not read 0 until the first step. Only the sorted copies and the node arrays are written."""
+    not read 0 until the first step. Only the sorted copies, the particles' node sums (chi, which
+    the inside reading weighs by) and pressures, and the node arrays are written; the first
+    substep recomputes the pressures before any force reads them."""
     with wp.ScopedDevice(self.device):
       water_solver.bin(self.water_model, self.water_state)
       self.pores.begin(self.sponge_state)
-      self.pores.node_pressures(self.water_model, self.water_state, self.sponge_state)
+      self.pores.densities(self.water_model, self.water_state, self.sponge_state)
 
   # -- stepping -------------------------------------------------------------------------------
 

@@ -133,7 +133,9 @@ class SpongeView:
   def saturation(self, backend: str = "numpy"):
     """Pore saturation at each node from the last substep, in [0, 1], (nworld, count).
 
-    The water's density around the node over porosity x rest density (0 in a scene without water).
+    The water's density around the node over what full pores give there: porosity x rest density
+    x the share of the node's kernel its sponge fills at rest (about 1 inside, a half at a face),
+    so a soaked sponge reads 1 at its faces too (0 in a scene without water).
     """
     return _out(self._view(self._sim.sponge_state.saturation), backend)
 

@@ -393,34 +393,36 @@ def test_dam_break_carries_the_sponge_downstream():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-  "a 180 degree wring of models/wring.xml takes 2.5% of the sponge's volume (a full turn 10%); its pore "
-  "water (325 particles for the free part's 337 g of pores, the nearest whole layer of 25) drips from the "
-  "start (no retention at saturation 1), and a second world held still lost the same water by dripping "
-  "(measured with an earlier fill of 325 particles: 260 g held, 264 g twisted at "
-  "1.2 s; in zero gravity both kept all 325 g). The 20% asked cannot tell wringing from drip; the test needs "
-  "the held world as its control (NOTES.md). The 27% it measured on the trimmed lattice was that drip. "
-  "With the over-full push (2026-12-22), a zero-gravity full turn still keeps all 325 particles while the "
-  "whole sponge's pore space falls 450 -> 412 g: p_c (s - 1) is about 24 Pa at 8% over-full, too weak to "
-  "drive water through the pores in a second"))
 def test_wringing_releases_water():
-  sim = mjsponge.load(os.path.join(ROOT, "models", "wring.xml"), device="cpu")
-  n0 = _count(sim)
+  """World 0 is wrung half a turn, world 1 held still: the wrung sponge loses more water than the
+  held one by at least half the pore space the twist took (the held world is the control for
+  what drips from both). Measured 2026-12-22 (third session): wrung 325 -> 256 g, held 325 ->
+  264 g, the twist took 10.2 g of pore space (2.5% of the volume), so 8 g of it left. Before the
+  saturation was read over the kernel's share inside the sponge, the wrung world held as much as
+  the held one (264 against 260 g at 1.2 s), and with one world the test measured only the drip
+  (27% on the trimmed lattice); it was a strict xfail until then."""
+  sim = mjsponge.load(os.path.join(ROOT, "models", "wring.xml"), nworld=2, device="cpu")
   sp = sim.sponges["sponge"]
   sim.step(100)  # let it settle
-  before = sp.absorbed_mass()[0]
-  ctrl = np.zeros((1, 2), dtype=np.float32)
+  before, vol0 = sp.absorbed_mass(), sp.volume()
+  ctrl = np.zeros((2, 2), dtype=np.float32)
   steps = int(round(1.0 / sim.timestep))
   for k in range(steps):
     a = 0.5 * np.pi * min(1.0, (k + 1) / (0.7 * steps))
     ctrl[0] = (a, -a)
     sim.data.ctrl.assign(ctrl)
     sim.step(1)
-  qpos = sim.data.qpos.numpy()[0]
-  assert qpos[0] - qpos[1] > 0.8 * np.pi, f"the grips turned only {np.degrees(qpos[0] - qpos[1]):.0f} degrees"
-  after = sp.absorbed_mass()[0]
-  assert after < 0.8 * before, f"absorbed {before:.4f} -> {after:.4f} kg"
-  assert _count(sim) == n0
+  qpos = sim.data.qpos.numpy()
+  assert qpos[0, 0] - qpos[0, 1] > 0.8 * np.pi, f"the grips turned only {np.degrees(qpos[0, 0] - qpos[0, 1]):.0f} degrees"
+  assert abs(qpos[1, 0] - qpos[1, 1]) < 0.05, "the held world's grips turned"
+  after, vol = sp.absorbed_mass(), sp.volume()
+  rho = float(sim.water_model.values["density"][0])
+  taken = sp.block.config["porosity"] * rho * ((vol0[0] - vol[0]) - (vol0[1] - vol[1]))
+  lost = before - after
+  assert taken > 0, f"the twist took no pore space: volumes {vol0} -> {vol} m^3"
+  assert lost[0] - lost[1] >= 0.5 * taken, (
+    f"wrung {before[0] * 1e3:.1f} -> {after[0] * 1e3:.1f} g, held {before[1] * 1e3:.1f} -> {after[1] * 1e3:.1f} g; "
+    f"the twist took {taken * 1e3:.1f} g of pore space")
 
 
 @pytest.mark.parametrize(

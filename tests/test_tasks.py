@@ -173,9 +173,9 @@ def test_squeeze_over_the_bowl(squeezed):
 def test_squeezed_sponge_holds_no_more_than_its_pores(squeezed):
   """The squeeze presses out what the squeezed pores cannot hold: after it the sponge holds no more
   than its pore space, and at least half the pore space it took has left. 36 particles of 1 g
-  start in 36.6 cm^3 (33 g of pores; 11% over); gripped, it is 32.9 cm^3 (29.6 g) and drips to
-  28-29 g while carried (no retention at saturation 1), so it is not quite full when the squeeze
-  starts. Asked before 2026-12-18 (fourth session): out >= the pore space taken, which holds only
+  start in 36.6 cm^3 (33 g of pores; 11% over); it drips while carried (no retention at
+  saturation 1), so it is not quite full when the squeeze starts (measured 2026-12-18, before the
+  saturation change: gripped at 32.9 cm^3, 29.6 g of pores, holding 28-29 g). Asked before 2026-12-18 (fourth session): out >= the pore space taken, which holds only
   for a full sponge. (A third of the water, asked earlier, was the trimmed lattice's figure:
   softer at its faces, it was squeezed 31% against 23% by the same grip.) Measured 2026-12-22
   with the saturation over the kernel's rest share and the over-full push (docs/physics.md): 27 g
@@ -228,7 +228,7 @@ def test_wring_twists_half_a_turn_and_holds_no_more_water_than_its_pores():
   # the twist takes pore space (a few percent of the volume: an isotropic foam twisted about its
   # axis barely shrinks) and what it takes leaves: the wrung sponge holds no more than its pores.
   # The full sponge also drips, so the loss here is drip and wring together; telling them apart
-  # needs a world held still (tests/test_porous.py::test_wringing_releases_water, an xfail).
+  # needs a world held still (tests/test_porous.py::test_wringing_releases_water does that).
   # (Asked before 2026-12-18, sixth session: 20% of the water out, which the over-filled pores met
   # by draining their surplus: 108 particles for 97 g of pores, NOTES.md)
   rho = float(sim.water_model.values["density"][0])

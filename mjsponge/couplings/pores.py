@@ -5,7 +5,8 @@ explicitly and adds its terms between their phases. Each substep (`mjsponge.step
   begin       the nodes' positions at the start of the substep, sorted into the water's grid;
   densities   each particle counts the nodes' solid share (1 - porosity) rho0 V_n W, so that
               saturated pores sit near zero pressure (`pore_density`); each node's saturation
-              and control pressure -suction (1 - s) (`node_pressure`);
+              (over the share of its kernel the sponge fills at rest) and control pressure
+              -suction (1 - s), rising past full pores as suction (s_in - 1) (`node_pressure`);
   forces      every water-node pair's force (the pressure on the node's solid share and the
               suction of its control pressure), computed once: added to the particle and, with
               the opposite sign, to the node (`pore_forces`), so both sides get exactly opposite
@@ -57,6 +58,7 @@ class ControlNodes:
   solid: wp.array2d(dtype=float)  # (1 or nworld, nnode) 1 - porosity
   surface: wp.array(dtype=int)  # (nnode,) 1 on the sponge's surface layer
   pressure: wp.array(dtype=float)  # (nworld * nnode,) control pressure, Pa (<= 0: suction)
+  inside: wp.array(dtype=float)  # (nworld * nnode,) saturation of the water inside the sponge only, in [0, 1]
   force: wp.array(dtype=wp.vec3)  # (nworld * nnode,) the water's force on the node this substep, N
   dv: wp.array(dtype=wp.vec3)  # (nworld * nnode,) drag velocity change of the water lumped at the node this substep
   sorted: wp.array(dtype=int)  # node slots ordered by cell (values of the radix sort)
@@ -74,7 +76,9 @@ class PoreMaterial:
   ratio: wp.array2d(dtype=float)  # (h / tau) / (1 + h / tau) at the sponges' solve h
 
 
-COVERAGE_MIN = wp.constant(1.0e-3)  # a node's kernel share floor (an isolated node's own term is far above it)
+# a floor on a node's kernel share: only pinned nodes with no free node within h reach it (pinned
+# nodes have no volume of their own); their saturation is reported but drives nothing
+COVERAGE_MIN = wp.constant(1.0e-3)
 
 
 @wp.func
@@ -190,6 +194,7 @@ def node_pressure(
   full = pores.porosity[pw, k] * mat.rho0 * cover / mat.mass
   s = wp.clamp(rho_f / full, 0.0, 1.0)
   saturation_out[n] = s
+  nodes.inside[n] = wp.clamp(rho_in / full, 0.0, 1.0)
   pc = pores.suction[pw, k]
   nodes.pressure[n] = -pc * (1.0 - s) + pc * wp.max(rho_in / full - 1.0, 0.0)
 
@@ -570,18 +575,18 @@ def _coverage(
   out[n] = c
 
 
-def rest_coverage(sm: SpongeModel, volume: np.ndarray, h: float) -> np.ndarray:
+def rest_coverage(sm: SpongeModel, volume: np.ndarray, h: float, device) -> np.ndarray:
   """(nnode,) the share of each node's kernel (support h) that its sponge fills at rest: the
   lattice's own kernel sum of the node volumes (pinned nodes' are zero). The node saturation
   divides by it, so a full sponge reads one at its faces as inside."""
   out = np.zeros(sm.nnode)
-  for b in sm.blocks:
-    x = wp.array(np.asarray(sm.rest[b.start : b.stop], dtype=np.float32), dtype=wp.vec3, device="cpu")
-    vol = wp.array(np.asarray(volume[b.start : b.stop], dtype=np.float32), dtype=float, device="cpu")
-    grid = wp.HashGrid(64, 64, 64, device="cpu")
+  for b in sm.blocks:  # on the simulation's device: a CUDA run compiles no CPU module for it
+    x = wp.array(np.asarray(sm.rest[b.start : b.stop], dtype=np.float32), dtype=wp.vec3, device=device)
+    vol = wp.array(np.asarray(volume[b.start : b.stop], dtype=np.float32), dtype=float, device=device)
+    grid = wp.HashGrid(64, 64, 64, device=device)
     grid.build(x, h)
-    c = wp.zeros(b.stop - b.start, dtype=float, device="cpu")
-    wp.launch(_coverage, dim=b.stop - b.start, inputs=[grid.id, x, vol, h], outputs=[c], device="cpu")
+    c = wp.zeros(b.stop - b.start, dtype=float, device=device)
+    wp.launch(_coverage, dim=b.stop - b.start, inputs=[grid.id, x, vol, h], outputs=[c], device=device)
     out[b.start : b.stop] = c.numpy()
   return out
 
@@ -616,9 +621,10 @@ class PoreCoupling:
     cn.reach = int(math.ceil(h_s / h - 1e-6))
     cn.x = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     cn.volume = wp.array(vol.astype(np.float32), dtype=float, device=device)
-    cn.coverage = wp.array(rest_coverage(sm, vol, h).astype(np.float32), dtype=float, device=device)
+    cn.coverage = wp.array(rest_coverage(sm, vol, h, device).astype(np.float32), dtype=float, device=device)
     cn.surface = wp.array(surface, dtype=int, device=device)
     cn.pressure = wp.zeros(nworld * nn, dtype=float, device=device)
+    cn.inside = wp.zeros(nworld * nn, dtype=float, device=device)
     cn.force = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     cn.dv = wp.zeros(nworld * nn, dtype=wp.vec3, device=device)
     self.cells = CellSort(fm.grid, nworld, nn, device)

@@ -121,7 +121,7 @@ def _sponge_water(
   start: int,
   stop: int,
   fill: float,  # the pore volume the water's particles fill at rest over porosity x the lattice's volume
-  full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (near one: the fill grid's sampling)
+  full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (near one: the fill grid's sampling; inf where pinned)
   porosity: wp.array(dtype=float),
   rho_water: wp.array(dtype=float),
   # In:

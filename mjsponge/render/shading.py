@@ -243,8 +243,9 @@ def surface_saturation(
 ):
   """The saturation a surface node is drawn with: at least that of the layer beneath it.
 
-  A surface node's own value counts the fluid in a kernel that reaches half outside the sponge,
-  so a soaked sponge would show about half-wet skin; the interior neighbours see whole kernels.
+  A surface node's saturation is measured over the half of its kernel inside the sponge
+  (`couplings.pores.node_pressure`), so it reads a soaked sponge as full; the layer beneath still
+  evens out the noise of the few particles that kernel half holds at coarse water.
   """
   worldid, k = wp.tid()
   base = worldid * nnode

@@ -10,7 +10,10 @@ and again when the implicit drag began to be exchanged solve by solve (the only 
 several solves); on 2026-12-18 (sixth session) for every sponge scene when the volume term became
 ln J (stiffer far from rest) and a sponge's pore water began to be counted from porosity x
 saturation x volume (it had been 1 / porosity of that in the wet scenes); wring alone on
-2026-12-21, when that volume began to leave out what solid geoms take of the sponge (its grips).
+2026-12-21, when that volume began to leave out what solid geoms take of the sponge (its grips);
+the four wet scenes with a sponge (sponge_in_water, ball_on_wet_sponge, squish_planes_wet, wring)
+on 2026-12-22 (third session), when a node's saturation began to be read over the share of its
+kernel inside the sponge and over-full pores began to push water out.
 `tests/test_golden.py` compares the current code
 with them. Record again (and say why in the commit) when a change of the physics is meant to
 move them.
