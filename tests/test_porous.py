@@ -119,6 +119,26 @@ def test_saturation_is_known_at_load_and_after_reset():
   np.testing.assert_allclose(sim.sponges["wet"].saturation(), wet0, atol=1e-6)
 
 
+def test_rest_coverage_is_the_kernel_share_inside_the_sponge():
+  """A node's rest coverage (the lattice's kernel sum of node volumes, which the saturation divides
+  by) is the share of its kernel inside the sponge: one deep inside, a half at a face, an eighth at
+  a corner. Measured (10 x 10 x 8 cm box, 1 cm lattice, h = 2 cm): 0.999, 0.509, 0.132."""
+  xml = wet(bodies=sponge_body("big", "0 0 0.0501", "0.05 0.05 0.04"), name="coverage")
+  sim = mjsponge.load(xml, device="cpu")
+  b = sim.sponges["big"].block
+  c = sim.pores.nodes.coverage.numpy()[b.start : b.stop]
+  rest = sim.sponge_model.rest[b.start : b.stop]
+  lo, hi = rest.min(0), rest.max(0)
+  h = float(sim.water_model.params.h)
+  far = (rest - lo > h) & (hi - rest > h)  # per axis: farther than the kernel from both faces
+  on = np.isclose(rest, lo, atol=1e-4) | np.isclose(rest, hi, atol=1e-4)
+  inner, face, corner = far.all(1), (on.sum(1) == 1) & (far.sum(1) == 2), on.sum(1) == 3
+  assert inner.sum() > 100 and face.sum() > 100 and corner.sum() == 8
+  np.testing.assert_allclose(c[inner].mean(), 1.0, rtol=0.02)
+  np.testing.assert_allclose(c[face].mean(), 0.5, rtol=0.05)
+  np.testing.assert_allclose(c[corner].mean(), 0.125, rtol=0.1)
+
+
 def test_pore_water_fills_the_free_pore_space():
   """A full sponge starts with porosity x volume of water, and one half inside the jaws of its
   holder with that of its free half only: the jaws' half holds solid, not water. Measured: 180 and
