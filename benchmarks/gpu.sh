@@ -3,11 +3,11 @@
 # tests (graph replay, CPU and GPU side by side, the fused solve), the sponge solve both ways, the
 # robot with its sponge against MuJoCo Warp alone, rendering, the fluid. Results go to $OUT (default ./gpu_results), one JSON per
 # benchmark and one log; a case that hangs is cut off by `timeout` so the others still run.
-#   OUT=/tmp/res bash benchmarks/gpu.sh [tests|figure3|kernels|ppo|sponge|robot|envs|render|fluid ...]
+#   OUT=/tmp/res bash benchmarks/gpu.sh [tests|figure3|phases|kernels|ppo|sponge|robot|envs|render|fluid ...]
 # Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
 # compilation on the card.
 # Limits per part in seconds: T_TESTS (TESTS_ARGS: pytest options, e.g. "-x"), T_SPONGE, T_ROBOT (ROBOT_ARGS, e.g. "--solve colors shared"), T_RENDER, T_ENVS (200, 150, 150, 150, 240),
-# T_FLUID (200), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"). At most eight files land in $OUT, as many as the device tool brings back.
+# T_FLUID (200), T_PHASES (120; PHASES_ARGS), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"). At most eight files land in $OUT, as many as the device tool brings back.
 set -u
 export PYTHONUNBUFFERED=1
 # CUBIN output, so a cache built without a card by benchmarks/aot_cache.py is found (Warp picks PTX
@@ -25,6 +25,7 @@ for part in $parts; do
   echo "== $part $(date +%T)" | tee -a "$log"
   case $part in
     figure3) timeout ${T_FIG3:-400} python benchmarks/figure3.py ${FIG3_ARGS:-} --out "$out/figure3.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
+    phases) timeout ${T_PHASES:-120} python benchmarks/phases.py ${PHASES_ARGS:-} --out "$out/phases.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     kernels) timeout ${T_KERNELS:-120} python benchmarks/kernels.py ${KERNELS_ARGS:-} --out "$out/kernels.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log"
       [ -z "${KERNELS2_ARGS:-}" ] || timeout ${T_KERNELS:-120} python benchmarks/kernels.py $KERNELS2_ARGS --out "$out/kernels2.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     ppo) timeout ${T_PPO:-240} python demos/train.py --task mjsponge/${PPO_TASK:-Lift-v0} --num-envs ${PPO_ENVS:-4096} --iterations ${PPO_ITERS:-200} --device cuda --save-every 100000 --out "$out/ppo" 2>&1 | grep -v "^Module" | tail -40 | tee -a "$log" ;;

@@ -322,3 +322,21 @@ def test_surface_triangles_the_spheres_do_not_cover_are_reported():
   with pytest.warns(UserWarning, match=r"sponge 'odd': \d+ of its \d+ surface triangles reach up to 0.6[5-9]") as rec:
     sim = mjsponge.load(_one_box("0.0215 0.0155 0.0135"), device="cpu")
   assert "sponge 'odd': 24 of its 208 surface triangles" in str(rec[0].message)
+
+
+def test_candidates_gathered_once_per_solve_find_what_a_query_per_iteration_finds():
+  """Two sponges resting on each other, 100 steps: with each solve's candidates kept
+  (`selfcontact.Pairs`) and with no room for any (every node with candidates then asks the BVH in
+  each iteration, as before the candidates), the positions agree bit for bit."""
+  import warp as wp
+
+  sims = [mjsponge.load(STACK, device="cpu") for _ in range(2)]
+  sc = sims[1].sponge_state.surfaces
+  sc.pairs.item = wp.zeros((sc.pairs.count.shape[0], 0), dtype=int, device="cpu")
+  for s in sims:
+    s.step(100)
+  kept, queried = (s.sponge_state.surfaces.pairs.count.numpy() for s in sims)
+  assert kept.max() > 0 and kept.min() == 0, "no candidates: the sponges are not in contact"
+  assert np.abs(sims[0].sponge_state.surfaces.corr.numpy()).max() > 0, "no pushes in the last iteration"
+  assert (queried == -1).sum() == (kept > 0).sum(), "the nodes with candidates did not ask the BVH"
+  np.testing.assert_array_equal(sims[0].sponge_state.x.numpy(), sims[1].sponge_state.x.numpy())

@@ -729,3 +729,37 @@ def test_a_sponge_blown_apart_is_reported(free_sponge):
   with pytest.raises(mjsponge.SimulationDiverged, match="blown apart"):
     sim.check()
   sim.reset()
+
+
+def test_geoms_gathered_near_each_node_give_the_contacts_of_every_geom(monkeypatch):
+  """models/squish_planes.xml, the plates closing on the sponge for 60 steps: with each solve's
+  near geoms (`sponge.model.NearGeoms`) and with every node testing every geom (no room for any,
+  and every geom counted near), the positions and the plates' loads agree bit for bit; the floor
+  (a plane) is left out of the nodes that are far above it."""
+  import warp as wp
+
+  from mjsponge.sponge import solver
+
+  path = os.path.join(ROOT, "models", "squish_planes.xml")
+  sims = [mjsponge.load(path, device="cpu") for _ in range(2)]
+  near = sims[1].sponge_state.near
+  near.geom = wp.zeros((near.count.shape[0], 0), dtype=int, device="cpu")
+  for s in sims:
+    c = s.data.ctrl.numpy()
+    c[0] = [0.02, -0.02]
+    s.data.ctrl.assign(c)
+  reach = solver.NEAR_REACH
+  for _ in range(60):
+    sims[0].step(1)
+    monkeypatch.setattr(solver, "NEAR_REACH", 1e6)
+    sims[1].step(1)
+    monkeypatch.setattr(solver, "NEAR_REACH", reach)
+  kept, every = (s.sponge_state.near.count.numpy() for s in sims)
+  assert (every == -1).all()
+  print("nodes by geoms near them:", np.bincount(kept))
+  assert kept.max() >= 1 and kept.max() < 3, np.bincount(kept)  # a plate or two, never the floor
+  np.testing.assert_array_equal(sims[0].sponge_state.x.numpy(), sims[1].sponge_state.x.numpy())
+  load = [s.colliders.colliders.impulse.numpy() for s in sims]  # the last step's, per geom
+  assert np.abs(load[0]).max() > 0
+  np.testing.assert_array_equal(load[0], load[1])
+  np.testing.assert_array_equal(sims[0].data.qvel.numpy(), sims[1].data.qvel.numpy())

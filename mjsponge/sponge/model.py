@@ -100,6 +100,11 @@ class SpongeModel:
   shared_solve: bool = False  # the fused solve with a world's nodes in shared memory (`sponge.solver.use_shared`)
 
   @property
+  def spacing_max(self) -> float:
+    """The coarsest lattice spacing of the scene's sponges, m."""
+    return max(b.lattice.spacing for b in self.blocks)
+
+  @property
   def damped(self) -> bool:
     return any(np.any(v["damping"] > 0.0) for v in self.values)
 
@@ -344,6 +349,19 @@ class RigidMoments:
   second: wp.array2d(dtype=wp.mat33)  # sum m r r^T
 
 
+# geoms kept per node and solve; a node near more (a finger between pads) tests every geom
+MAX_NEAR = 8
+
+
+@wp.struct
+class NearGeoms:
+  """One solve's geoms near each node of every world (`gather_near`)."""
+
+  geom: wp.array2d(dtype=int)  # (nworld * nnode, MAX_NEAR) collider ids, ascending
+  count: wp.array(dtype=int)  # (nworld * nnode,) geoms; -1: more than MAX_NEAR, test every geom
+
+
+
 class SpongeState:
   """The sponges of `nworld` worlds; node arrays (nworld * nnode,).
 
@@ -355,6 +373,7 @@ class SpongeState:
   the last substep's that float32 x could not hold (the position is x + x_lo, |x_lo| <= half the
   last place of x), m.
   surfaces: the surface spheres' BVH and pushes (`selfcontact.SelfContact`).
+  near: the geoms near each node in the current solve (`NearGeoms`, `solver.gather_near`).
   """
 
   def __init__(self, model: SpongeModel, nworld: int, device):
@@ -378,6 +397,9 @@ class SpongeState:
     mo.second = wp.zeros((nworld, ns), dtype=wp.mat33, device=device)
     self.moments = mo
     self.surfaces = selfcontact.SelfContact(model, self, device)
+    self.near = NearGeoms()
+    self.near.geom = wp.zeros((nworld * nn, MAX_NEAR), dtype=int, device=device)
+    self.near.count = wp.zeros(nworld * nn, dtype=int, device=device)
 
 
 def set_inv_mass(model: SpongeModel, state: SpongeState):

@@ -15,7 +15,12 @@ apart; it takes a 70% compression of the surface for a pair that far apart at re
 
 The pairs come from one BVH over the spheres of every world (a group per world), refitted once
 per solve at the predicted positions, its boxes grown by `REACH` spacings to cover the solve's
-corrections within the substep (a node moved further is missed by the others' queries).
+corrections within the substep (a node moved further is missed by the others' queries). Each
+solve asks the BVH once per surface node, with its own box grown by `REACH` too, and keeps the
+candidates that are not its rest neighbourhood (`Pairs`); the iterations then test only those.
+As long as no node moves more than `REACH` within the solve, that finds the contacts a query
+per iteration found, in the same order (the traversal is the same, the box larger). A node with
+more than `MAX_PAIRS` candidates queries the BVH in every iteration instead.
 Corrections are averaged over a node's contacts (Jacobi), then applied: per node, so the two
 nodes of a pair with different numbers of contacts do not push equally.
 """
@@ -37,6 +42,9 @@ REACH = 0.3  # spacings a node may move within a solve and still find its contac
 # spacings: a point of a surface triangle this far from its nearest corner is covered by the
 # corners' spheres against another node's (two radii)
 COVER = 2 * RADIUS
+# candidates kept per surface node and solve: a node on a face pressed flat against another
+# face has about a dozen of the other's surface nodes within its grown box
+MAX_PAIRS = 16
 
 
 def uncovered(lat) -> np.ndarray:
@@ -84,6 +92,15 @@ class SurfaceNodes:
   apart: wp.array(dtype=float)  # (nsurf,) rest distance below which a pair of one sponge is skipped, m
 
 
+@wp.struct
+class Pairs:
+  """One solve's candidate contacts of every world's surface nodes (`gather_pairs`)."""
+
+  bvh: wp.uint64  # the spheres' BVH, a group per world
+  item: wp.array2d(dtype=int)  # (nworld * nsurf, MAX_PAIRS) candidate surface nodes, indices within a world
+  count: wp.array(dtype=int)  # (nworld * nsurf,) candidates; -1: more than MAX_PAIRS, the BVH is asked each iteration
+
+
 @wp.kernel
 def node_bounds(
   surf: SurfaceNodes,
@@ -103,13 +120,95 @@ def node_bounds(
 
 
 @wp.func
+def _may_touch(surf: SurfaceNodes, sponge: wp.array(dtype=int), rest: wp.array(dtype=wp.vec3), s: int, t: int):
+  """Whether surface nodes s and t may be in contact: not the same node, and not one sponge's pair
+  closer at rest than REST_APART (its tets keep them apart)."""
+  if t == s:
+    return False
+  k = surf.node[s]
+  kj = surf.node[t]
+  if sponge[kj] == sponge[k] and wp.length(rest[k] - rest[kj]) < wp.max(surf.apart[s], surf.apart[t]):
+    return False
+  return True
+
+
+@wp.kernel
+def gather_pairs(
+  surf: SurfaceNodes,
+  sponge: wp.array(dtype=int),
+  rest: wp.array(dtype=wp.vec3),
+  nnode: int,
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),  # the solve's predicted displacements
+  pairs: Pairs,  # out: item, count
+):
+  worldid, s = wp.tid()
+  nsurf = surf.node.shape[0]
+  row = worldid * nsurf + s
+  i = worldid * nnode + surf.node[s]
+  p = x_prev[i] + dx[i]
+  g = wp.vec3(surf.radius[s] + surf.reach[s])
+  cap = pairs.item.shape[1]
+  n = int(0)
+  q = wp.bvh_query_aabb(pairs.bvh, p - g, p + g, wp.bvh_get_group_root(pairs.bvh, worldid))
+  item = int(0)
+  while wp.bvh_query_next(q, item):
+    t = item - worldid * nsurf
+    if _may_touch(surf, sponge, rest, s, t):
+      if n < cap:
+        pairs.item[row, n] = t
+      n += 1
+  if n > cap:
+    n = -1
+  pairs.count[row] = n
+
+
+@wp.func
+def _pair_push(
+  surf: SurfaceNodes,
+  friction: wp.array2d(dtype=float),
+  base: int,
+  fw: int,
+  s: int,
+  t: int,
+  p: wp.vec3,
+  wi: float,
+  mu_i: float,
+  inv_mass: wp.array(dtype=float),
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
+):
+  """Surface node s's push out of t's sphere, and 1 where they overlap (else zeros)."""
+  kj = surf.node[t]
+  j = base + kj
+  r = p - (x_prev[j] + dx[j])
+  d = wp.length(r)
+  contact = surf.radius[s] + surf.radius[t]
+  if d >= contact or d <= 0.0:
+    return wp.vec4(0.0)
+  wj = inv_mass[j]
+  share = wi / (wi + wj)
+  n = r / d
+  pen = contact - d
+  c = n * (share * pen)
+  # friction: the pair's slide within the substep, held up to mu times the push (Coulomb)
+  slide = dx[base + surf.node[s]] - dx[j]
+  slide = slide - n * wp.dot(slide, n)
+  ls = wp.length(slide)
+  if ls > 0.0:
+    mu = wp.max(mu_i, friction[fw, kj])
+    c = c - slide * (share * wp.min(1.0, mu * pen / ls))
+  return wp.vec4(c[0], c[1], c[2], 1.0)
+
+
+@wp.func
 def push_node(
   surf: SurfaceNodes,
   sponge: wp.array(dtype=int),  # (nnode,) sponge of each node
   friction: wp.array2d(dtype=float),  # (1 or nworld, nnode)
   rest: wp.array(dtype=wp.vec3),  # (nnode,) load positions
   base: int,  # the world's first node in inv_mass, x_prev and dx (0 for views of one world's)
-  bvh: wp.uint64,
+  pairs: Pairs,
   worldid: int,
   s: int,
   inv_mass: wp.array(dtype=float),
@@ -120,46 +219,29 @@ def push_node(
   nsurf = surf.node.shape[0]
   k = surf.node[s]
   i = base + k
-  corr = wp.vec3(0.0)
+  acc = wp.vec4(0.0)  # the pushes, and their count
   wi = inv_mass[i]
   if wi == 0.0:
-    return corr
+    return wp.vec3(0.0)
   p = x_prev[i] + dx[i]
-  ri = surf.radius[s]
   fw = worldid % friction.shape[0]
   mu_i = friction[fw, k]
-  count = float(0.0)
-  q = wp.bvh_query_aabb(bvh, p - wp.vec3(ri), p + wp.vec3(ri), wp.bvh_get_group_root(bvh, worldid))
-  item = int(0)
-  while wp.bvh_query_next(q, item):
-    t = item - worldid * nsurf
-    if t == s:
-      continue
-    kj = surf.node[t]
-    if sponge[kj] == sponge[k] and wp.length(rest[k] - rest[kj]) < wp.max(surf.apart[s], surf.apart[t]):
-      continue
-    j = base + kj
-    r = p - (x_prev[j] + dx[j])
-    d = wp.length(r)
-    contact = ri + surf.radius[t]
-    if d >= contact or d <= 0.0:
-      continue
-    wj = inv_mass[j]
-    share = wi / (wi + wj)
-    n = r / d
-    pen = contact - d
-    c = n * (share * pen)
-    # friction: the pair's slide within the substep, held up to mu times the push (Coulomb)
-    slide = dx[i] - dx[j]
-    slide = slide - n * wp.dot(slide, n)
-    ls = wp.length(slide)
-    if ls > 0.0:
-      mu = wp.max(mu_i, friction[fw, kj])
-      c = c - slide * (share * wp.min(1.0, mu * pen / ls))
-    corr = corr + c
-    count += 1.0
-  if count > 1.0:
-    corr = corr / count
+  row = worldid * nsurf + s
+  ncand = pairs.count[row]
+  if ncand >= 0:
+    for c in range(ncand):
+      acc += _pair_push(surf, friction, base, fw, s, pairs.item[row, c], p, wi, mu_i, inv_mass, x_prev, dx)
+  else:
+    ri = surf.radius[s]
+    q = wp.bvh_query_aabb(pairs.bvh, p - wp.vec3(ri), p + wp.vec3(ri), wp.bvh_get_group_root(pairs.bvh, worldid))
+    item = int(0)
+    while wp.bvh_query_next(q, item):
+      t = item - worldid * nsurf
+      if _may_touch(surf, sponge, rest, s, t):
+        acc += _pair_push(surf, friction, base, fw, s, t, p, wi, mu_i, inv_mass, x_prev, dx)
+  corr = wp.vec3(acc[0], acc[1], acc[2])
+  if acc[3] > 1.0:
+    corr = corr / acc[3]
   return corr
 
 
@@ -170,14 +252,14 @@ def push_apart(
   friction: wp.array2d(dtype=float),
   rest: wp.array(dtype=wp.vec3),
   nnode: int,
-  bvh: wp.uint64,
+  pairs: Pairs,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
   dx: wp.array(dtype=wp.vec3),
   corr_out: wp.array(dtype=wp.vec3),  # (nworld * nsurf,)
 ):
   worldid, s = wp.tid()
-  corr_out[worldid * surf.node.shape[0] + s] = push_node(surf, sponge, friction, rest, worldid * nnode, bvh, worldid, s, inv_mass, x_prev, dx)
+  corr_out[worldid * surf.node.shape[0] + s] = push_node(surf, sponge, friction, rest, worldid * nnode, pairs, worldid, s, inv_mass, x_prev, dx)
 
 
 @wp.kernel
@@ -191,7 +273,8 @@ def apply_push(surf: SurfaceNodes, nnode: int, corr: wp.array(dtype=wp.vec3), dx
 class SelfContact:
   """The spheres, BVH and buffers of one simulation's sponge surfaces over `nworld` worlds.
 
-  lowers, uppers: (nworld * nsurf,) the spheres' boxes; corr: (nworld * nsurf,) the pushes, m.
+  lowers, uppers: (nworld * nsurf,) the spheres' boxes; corr: (nworld * nsurf,) the pushes, m;
+  pairs: the solve's candidates (`Pairs`), gathered at each refit.
   """
 
   def __init__(self, model, state, device):
@@ -217,21 +300,28 @@ class SelfContact:
     self._bounds(state, state.x, wp.zeros_like(state.x))
     # built once at the load positions; each solve refits it, with no allocation in the step
     self.bvh = wp.Bvh(self.lowers, self.uppers, groups=groups)
+    self._sponge, self._rest = model.nodes.sponge, model.rest_d
+    self.pairs = Pairs()
+    self.pairs.bvh = self.bvh.id
+    self.pairs.item = wp.zeros((n, MAX_PAIRS), dtype=int, device=device)
+    self.pairs.count = wp.zeros(n, dtype=int, device=device)
 
   def _bounds(self, state, x_prev, dx):
     wp.launch(node_bounds, dim=(state.nworld, self.nsurf), inputs=[self.surf, self.nnode, x_prev, dx],
               outputs=[self.lowers, self.uppers], device=x_prev.device)
 
   def refit(self, state):
-    """The BVH at the solve's predicted positions."""
+    """The BVH at the solve's predicted positions, and each surface node's candidates."""
     self._bounds(state, state.x_prev, state.dx)
     self.bvh.refit()
+    wp.launch(gather_pairs, dim=(state.nworld, self.nsurf), inputs=[self.surf, self._sponge, self._rest, self.nnode, state.x_prev, state.dx],
+              outputs=[self.pairs], device=state.x.device)
 
   def push(self, model, state):
     """One Jacobi pass: every surface node pushed out of the spheres it overlaps."""
     dev = state.x.device
     wp.launch(push_apart, dim=(state.nworld, self.nsurf),
-              inputs=[self.surf, model.nodes.sponge, model.nodes.friction, model.rest_d, self.nnode, self.bvh.id, state.inv_mass,
+              inputs=[self.surf, model.nodes.sponge, model.nodes.friction, model.rest_d, self.nnode, self.pairs, state.inv_mass,
                       state.x_prev, state.dx],
               outputs=[self.corr], device=dev)
     wp.launch(apply_push, dim=(state.nworld, self.nsurf), inputs=[self.surf, self.nnode, self.corr], outputs=[state.dx], device=dev)

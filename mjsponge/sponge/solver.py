@@ -18,13 +18,18 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, collider_point_velocity, collider_sdf
+from ..geometry import (
+  GEOM_ELLIPSOID, GEOM_MESH, ColliderPoses, Colliders, ColliderSet, add_body_impulse, collider_point_velocity, collider_sdf,
+  geom_sdf_local,
+)
 from ..types import Health
 from . import lattice, selfcontact
 
-from .model import NCON, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
+from .model import NCON, NearGeoms, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
 
 NCOLOR_K = wp.constant(lattice.NCOLOR)
+GEOM_ELLIPSOID_K = wp.constant(GEOM_ELLIPSOID)
+GEOM_MESH_K = wp.constant(GEOM_MESH)
 # The volume term is C = ln J (J = det F), the same as J - 1 to first order, so the small-strain
 # moduli stand, but its force goes as ln J / J (25 times J - 1's at J = 0.1): with J - 1 a squeezed
 # tet meets stretch and shear as well in its mirror image, and pads pressed into a sponge turned
@@ -251,11 +256,127 @@ def predict(
     dx[i] = x_lo[i] + v[i] * dt
 
 
+# The contact pass tests a node against the geoms that may touch it within the solve, gathered
+# once per solve (`gather_near`, `NearGeoms`): a geom is left out where even a node moved
+# NEAR_REACH spacings from its predicted position could not reach it (`_lower_distance` further
+# than the node's travel over the substep allows). Left out that way, a geom
+# would have given no contact, so the pass does what testing every geom did, in the same order.
+NEAR_REACH = 1.0
+
+
+@wp.func
+def _lower_distance(colliders: Colliders, poses: ColliderPoses, worldid: int, cid: int, x: wp.vec3):
+  """A lower bound of the distance from x to collider cid that changes no faster than x moves: the
+  signed distance of planes, spheres, capsules, cylinders and boxes (exact), the distance to the
+  bounding sphere of ellipsoids and meshes (whose distances are estimates)."""
+  r = x - poses.pos[worldid, cid]
+  gtype = colliders.gtype[cid]
+  if gtype == GEOM_ELLIPSOID_K or gtype == GEOM_MESH_K:
+    return wp.length(r) - colliders.rbound[cid]
+  local = wp.transpose(poses.rot[worldid, cid]) @ r
+  return geom_sdf_local(gtype, colliders.size[cid], colliders.mesh[cid], local, 0.0)[0]
+
+
+@wp.kernel
+def gather_near(
+  nodes: NodeModel,
+  colliders: Colliders,
+  ncollider: int,
+  nnode: int,
+  reach: float,  # m: how far a node may move from its predicted position within the solve
+  dt: float,
+  poses: ColliderPoses,  # the solve's
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),  # the predicted displacements
+  near: NearGeoms,  # out: geom, count
+):
+  worldid, k = wp.tid()
+  i = worldid * nnode + k
+  n = int(0)
+  if nodes.pin_collider[k] < 0:
+    cap = near.geom.shape[1]
+    sp = nodes.sponge[k]
+    x = x_prev[i] + dx[i]
+    for cid in range(ncollider):
+      if nodes.no_contact[sp, cid] != 0:
+        continue
+      # the contact pass does nothing where the node is outside the geom by more than its travel
+      # (`_contact_geom`); within `reach` of x the distance falls by at most reach and the travel
+      # grows by at most reach (1 + |omega| dt)
+      vg = collider_point_velocity(poses, worldid, cid, x)
+      travel = wp.length(x - (x_prev[i] + vg * dt))
+      slack = reach * (2.0 + wp.length(poses.omega[worldid, cid]) * dt)
+      if _lower_distance(colliders, poses, worldid, cid, x) > travel + slack:
+        continue
+      if n < cap:
+        near.geom[i, n] = cid
+      n += 1
+    if n > cap:
+      n = -1
+  near.count[i] = n
+
+
+@wp.func
+def _contact_geom(
+  nodes: NodeModel,
+  colliders: Colliders,
+  cid: int,
+  margin: float,
+  dt: float,
+  worldid: int,
+  k: int,
+  i: int,
+  m: float,
+  poses: ColliderPoses,
+  x_prev: wp.array(dtype=wp.vec3),
+  dx: wp.array(dtype=wp.vec3),
+  body_impulse: wp.array2d(dtype=wp.spatial_vector),
+):
+  """Node k (index i in the node arrays, mass m) pushed out of collider cid."""
+  xi = x_prev[i] + dx[i]
+  s = collider_sdf(colliders, poses, worldid, cid, xi, margin)
+  n = wp.vec3(s[1], s[2], s[3])
+  depth = -s[0]
+  vg = collider_point_velocity(poses, worldid, cid, xi)
+  # Where the node started the substep, carried along with the geom: a node the lattice or the
+  # water throws across a thin geom within one substep is inside it near the far face, or past
+  # it altogether; it must leave by the face it came in through.
+  xp = x_prev[i] + vg * dt
+  travel = wp.length(xi - xp)
+  if travel > wp.abs(s[0]):
+    sp_ = collider_sdf(colliders, poses, worldid, cid, xp, margin)
+    n_in = wp.vec3(sp_[1], sp_[2], sp_[3])
+    crossed = wp.dot(n, n_in) < 0.0 and -sp_[0] < depth
+    if s[0] >= 0.0:
+      sm = collider_sdf(colliders, poses, worldid, cid, 0.5 * (xi + xp), margin)
+      crossed = sm[0] < 0.0 and sp_[0] > sm[0]
+    if crossed:
+      n = n_in
+      depth = -(wp.dot(xi - xp, n_in) + sp_[0])
+  if depth > 0.0:
+    corr = n * depth
+    # friction: the node's motion over the substep relative to the geom surface
+    rel = (dx[i] + corr) - vg * dt
+    rel_t = rel - n * wp.dot(rel, n)
+    lt = wp.length(rel_t)
+    mu = wp.max(nodes.friction[worldid % nodes.friction.shape[0], k], colliders.friction[cid])
+    if lt > 0.0:
+      cap = mu * depth
+      if lt <= cap:
+        corr -= rel_t
+      else:
+        corr -= rel_t * (cap / lt)
+    dx[i] = dx[i] + corr
+    add_body_impulse(colliders, poses, worldid, cid, xi, -corr * (m / dt), body_impulse)
+
+
 @wp.func
 def _contact_node(
   nodes: NodeModel,
   colliders: Colliders,
   ncollider: int,
+  near: NearGeoms,
+  nnode: int,
   base: int,
   margin: float,
   dt: float,
@@ -267,51 +388,22 @@ def _contact_node(
   dx: wp.array(dtype=wp.vec3),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
-  """Pushes node k (at x_prev + dx) out of rigid geoms with Coulomb friction; the geom's body gets
-  the reaction. The node arrays as for `_solve_tet`."""
+  """Pushes node k (at x_prev + dx) out of the rigid geoms near it with Coulomb friction; the
+  geom's body gets the reaction. The node arrays as for `_solve_tet`."""
   if nodes.pin_collider[k] >= 0:
     return
   i = base + k
   m = 1.0 / inv_mass[i]
-  sp = nodes.sponge[k]
-  for cid in range(ncollider):
-    if nodes.no_contact[sp, cid] != 0:
-      continue
-    xi = x_prev[i] + dx[i]
-    s = collider_sdf(colliders, poses, worldid, cid, xi, margin)
-    n = wp.vec3(s[1], s[2], s[3])
-    depth = -s[0]
-    vg = collider_point_velocity(poses, worldid, cid, xi)
-    # Where the node started the substep, carried along with the geom: a node the lattice or the
-    # water throws across a thin geom within one substep is inside it near the far face, or past
-    # it altogether; it must leave by the face it came in through.
-    xp = x_prev[i] + vg * dt
-    travel = wp.length(xi - xp)
-    if travel > wp.abs(s[0]):
-      sp_ = collider_sdf(colliders, poses, worldid, cid, xp, margin)
-      n_in = wp.vec3(sp_[1], sp_[2], sp_[3])
-      crossed = wp.dot(n, n_in) < 0.0 and -sp_[0] < depth
-      if s[0] >= 0.0:
-        sm = collider_sdf(colliders, poses, worldid, cid, 0.5 * (xi + xp), margin)
-        crossed = sm[0] < 0.0 and sp_[0] > sm[0]
-      if crossed:
-        n = n_in
-        depth = -(wp.dot(xi - xp, n_in) + sp_[0])
-    if depth > 0.0:
-      corr = n * depth
-      # friction: the node's motion over the substep relative to the geom surface
-      rel = (dx[i] + corr) - vg * dt
-      rel_t = rel - n * wp.dot(rel, n)
-      lt = wp.length(rel_t)
-      mu = wp.max(nodes.friction[worldid % nodes.friction.shape[0], k], colliders.friction[cid])
-      if lt > 0.0:
-        cap = mu * depth
-        if lt <= cap:
-          corr -= rel_t
-        else:
-          corr -= rel_t * (cap / lt)
-      dx[i] = dx[i] + corr
-      add_body_impulse(colliders, poses, worldid, cid, xi, -corr * (m / dt), body_impulse)
+  row = worldid * nnode + k
+  ncand = near.count[row]
+  if ncand >= 0:
+    for c in range(ncand):
+      _contact_geom(nodes, colliders, near.geom[row, c], margin, dt, worldid, k, i, m, poses, x_prev, dx, body_impulse)
+  else:
+    sp = nodes.sponge[k]
+    for cid in range(ncollider):
+      if nodes.no_contact[sp, cid] == 0:
+        _contact_geom(nodes, colliders, cid, margin, dt, worldid, k, i, m, poses, x_prev, dx, body_impulse)
 
 
 @wp.kernel
@@ -319,6 +411,7 @@ def contacts(
   nodes: NodeModel,
   colliders: Colliders,
   ncollider: int,
+  near: NearGeoms,
   nnode: int,
   margin: float,
   dt: float,
@@ -329,7 +422,7 @@ def contacts(
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
 ):
   worldid, k = wp.tid()
-  _contact_node(nodes, colliders, ncollider, worldid * nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
+  _contact_node(nodes, colliders, ncollider, near, nnode, worldid * nnode, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
 
 
 @wp.func_native("""#if defined(__CUDA_ARCH__)
@@ -347,6 +440,7 @@ def _sweeps(
   nodes: NodeModel,
   colliders: Colliders,
   ncollider: int,
+  near: NearGeoms,
   nnode: int,
   base: int,  # the world's first node in inv_mass, x_prev and dx (0 for views of one world's)
   margin: float,
@@ -361,7 +455,7 @@ def _sweeps(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  bvh: wp.uint64,
+  pairs: selfcontact.Pairs,
   dx: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
@@ -380,7 +474,7 @@ def _sweeps(
     if ncollider > 0:
       k = lane
       while k < nnode:
-        _contact_node(nodes, colliders, ncollider, base, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
+        _contact_node(nodes, colliders, ncollider, near, nnode, base, margin, dt, worldid, k, poses, inv_mass, x_prev, dx, body_impulse)
         k += nlane
       _block_sync()
     # every push is computed from the same positions before any is applied: a pair's two nodes
@@ -388,7 +482,7 @@ def _sweeps(
     nsurf = surf.node.shape[0]
     s = lane
     while s < nsurf:
-      push[worldid * nsurf + s] = selfcontact.push_node(surf, nodes.sponge, nodes.friction, rest, base, bvh, worldid, s, inv_mass,
+      push[worldid * nsurf + s] = selfcontact.push_node(surf, nodes.sponge, nodes.friction, rest, base, pairs, worldid, s, inv_mass,
                                                         x_prev, dx)
       s += nlane
     _block_sync()
@@ -407,6 +501,7 @@ def solve_fused(
   nodes: NodeModel,
   colliders: Colliders,
   ncollider: int,
+  near: NearGeoms,  # the geoms near each node (`gather_near`)
   nnode: int,
   margin: float,
   iterations: int,
@@ -419,7 +514,7 @@ def solve_fused(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  bvh: wp.uint64,  # the surface spheres' (`selfcontact.SelfContact`)
+  pairs: selfcontact.Pairs,  # the surface spheres' candidate contacts (`selfcontact.SelfContact`)
   # State in/out:
   dx: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
@@ -428,8 +523,8 @@ def solve_fused(
 ):
   """All iterations of the solve in one launch, a block per world (`_sweeps`)."""
   worldid, lane = wp.tid()
-  _sweeps(tets, nodes, colliders, ncollider, nnode, worldid * nnode, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
-          poses, inv_mass, x_prev, bvh, dx, lam, body_impulse, push)
+  _sweeps(tets, nodes, colliders, ncollider, near, nnode, worldid * nnode, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
+          poses, inv_mass, x_prev, pairs, dx, lam, body_impulse, push)
 
 
 # nodes per world solve_shared holds: dx and the inverse mass, 16 KB of shared memory (a block may
@@ -459,6 +554,7 @@ def solve_shared(
   nodes: NodeModel,
   colliders: Colliders,
   ncollider: int,
+  near: NearGeoms,
   nnode: int,  # at most SHARED_NODES
   margin: float,
   iterations: int,
@@ -471,7 +567,7 @@ def solve_shared(
   poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
   x_prev: wp.array(dtype=wp.vec3),
-  bvh: wp.uint64,
+  pairs: selfcontact.Pairs,
   # State in/out:
   dx: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
@@ -494,8 +590,8 @@ def solve_shared(
     sw[k] = inv_mass[base + k]
     k += nlane
   _block_sync()
-  _sweeps(tets, nodes, colliders, ncollider, nnode, 0, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
-          poses, sw, sx, bvh, sd, lam, body_impulse, push)
+  _sweeps(tets, nodes, colliders, ncollider, near, nnode, 0, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
+          poses, sw, sx, pairs, sd, lam, body_impulse, push)
   k = lane
   while k < nnode:
     dx[base + k] = sd[k]
@@ -654,22 +750,37 @@ def use_shared(model: SpongeModel, device) -> bool:
   return bool(model.shared_solve) and model.nnode <= SHARED_NODES
 
 
+def launch_fused(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse,
+                 ncollider: int | None = None, surf: selfcontact.SurfaceNodes | None = None, iterations: int | None = None,
+                 pairs: selfcontact.Pairs | None = None, near: NearGeoms | None = None):
+  """The fused solve's launch, one block per world. ncollider, surf, iterations, pairs and near replace
+  the scene's (`benchmarks/phases.py` times the solve with parts of it left out or done the old way)."""
+  nw, nn, dev = state.nworld, model.nnode, state.x.device
+  nlane = FUSED_BLOCK if dev.is_cuda else 1
+  sc = state.surfaces
+  wp.launch_tiled(
+    solve_shared if use_shared(model, dev) else solve_fused, dim=[nw], block_dim=nlane,
+    inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider if ncollider is None else ncollider, state.near if near is None else near, nn, model.margin,
+            model.iterations if iterations is None else iterations, model.color_start_d, sc.surf if surf is None else surf,
+            model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.pairs if pairs is None else pairs, state.dx, state.lam, body_impulse, sc.corr],
+    device=dev,
+  )
+
+
 def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
   """`iterations` sweeps of the 24 conflict-free colour passes, the rigid contacts and the
   sponges' surfaces pushed out of each other (`selfcontact`): launches per colour and sweep, or
   (`use_fused`) all of them in one launch."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
   state.surfaces.refit(state)
-  if use_fused(model, dev, nw):
-    nlane = FUSED_BLOCK if dev.is_cuda else 1
-    sc = state.surfaces
-    wp.launch_tiled(
-      solve_shared if use_shared(model, dev) else solve_fused, dim=[nw], block_dim=nlane,
-      inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider, nn, model.margin, model.iterations, model.color_start_d,
-              sc.surf, model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.bvh.id, state.dx, state.lam,
-              body_impulse, sc.corr],
-      device=dev,
+  if cs.ncollider:
+    wp.launch(
+      gather_near, dim=(nw, nn),
+      inputs=[model.nodes, cs.colliders, cs.ncollider, nn, NEAR_REACH * model.spacing_max, dt, poses_next, state.x_prev, state.dx],
+      outputs=[state.near], device=dev,
     )
+  if use_fused(model, dev, nw):
+    launch_fused(model, state, cs, poses_next, dt, body_impulse)
     return
   for _ in range(model.iterations):
     for c in range(lattice.NCOLOR):
@@ -684,8 +795,8 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
     if cs.ncollider:
       wp.launch(
         contacts, dim=(nw, nn),
-        inputs=[model.nodes, cs.colliders, cs.ncollider, nn, model.margin, dt, poses_next, state.inv_mass, state.x_prev, state.dx,
-                body_impulse],
+        inputs=[model.nodes, cs.colliders, cs.ncollider, state.near, nn, model.margin, dt, poses_next, state.inv_mass, state.x_prev,
+                state.dx, body_impulse],
         device=dev,
       )
     state.surfaces.push(model, state)
