@@ -18,9 +18,10 @@ import warp as wp
 from mjsponge.envs.vector import SpongeVectorEnv
 
 
-def bench(task, nworld, steps, device, graph):
+def bench(task, nworld, steps, device, graph, candidates=True):
   env = SpongeVectorEnv(task, num_envs=nworld, device=device, randomize="init")
   env.use_graph = graph
+  env.sim.sponge_model.candidates = candidates  # False: the contacts searched in every iteration
   env.reset(seed=0)
   rng = np.random.default_rng(0)
   acts = rng.uniform(-1, 1, (steps + 2, nworld, env.nact)).astype(np.float32)
@@ -34,7 +35,8 @@ def bench(task, nworld, steps, device, graph):
   dt = time.perf_counter() - t
   return {"task": task, "nworld": nworld, "graph": graph, "steps": steps, "seconds": dt, "env_steps_per_s": nworld * steps / dt,
           "device": str(env.device), "name": wp.get_device(device).name, "particles": 0 if env.sim.water_model is None else env.sim.water_model.n,
-          "nodes": env.sim.sponge_model.nnode}
+          "nodes": env.sim.sponge_model.nnode,
+          "candidates": candidates}
 
 
 def main():
@@ -44,17 +46,22 @@ def main():
   p.add_argument("--steps", type=int, default=50)
   p.add_argument("--device", default=None)
   p.add_argument("--out", required=True)
+  p.add_argument("--graph-only", action="store_true", help="skip the eager runs")
+  p.add_argument("--search-every-iteration", action="store_true",
+                 help="also each case with the sponge's contacts searched in every iteration (`SpongeModel.candidates` off)")
   args = p.parse_args()
   device = args.device or ("cuda" if wp.is_cuda_available() else "cpu")
   rows = []
   for task in args.tasks:
     for n in args.nworld:
-      for graph in ((True, False) if wp.get_device(device).is_cuda else (False,)):
-        r = bench(task, n, args.steps, device, graph)
-        print(json.dumps(r), flush=True)
-        rows.append(r)
-        with open(args.out, "w") as f:  # after every case: a run cut off keeps what it measured
-          json.dump(rows, f, indent=1)
+      graphs = (True,) if args.graph_only else (True, False)
+      for graph in (graphs if wp.get_device(device).is_cuda else (False,)):
+        for cand in ((True, False) if args.search_every_iteration else (True,)):
+          r = bench(task, n, args.steps, device, graph, cand)
+          print(json.dumps(r), flush=True)
+          rows.append(r)
+          with open(args.out, "w") as f:  # after every case: a run cut off keeps what it measured
+            json.dump(rows, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,8 @@ import results_file
 import robot
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FAST_MATH = False  # --fast-math
+SEARCH_EVERY_ITERATION = False  # --search-every-iteration
 SQUEEZE = os.path.join(ROOT, "models", "robots", "squeeze.xml")
 PAPER_MS = 30.0  # GTX 1080 Ti, 8192 particles and 1024 nodes, with rendering
 REAL_TIME_MS = 1000.0 / 60.0
@@ -58,6 +60,8 @@ def frame_case(particles, nodes, device, frames, width, height, render_too=True)
   from mjsponge.render import Renderer
 
   sim = mjsponge.load(render.paper_scene(particles, sponge_spacing=sponge_spacing(nodes)), device=device)
+  sim.sponge_model.fast_math = FAST_MATH
+  sim.sponge_model.candidates = not SEARCH_EVERY_ITERATION
   sim.check_every = 10**9
   steps = max(1, round(1.0 / (60.0 * sim.timestep)))
   sim.step(steps)  # compiles and captures
@@ -142,9 +146,15 @@ def main():
   ap.add_argument("--size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"))
   ap.add_argument("--quick", action="store_true", help="tiny sizes, for a check on the CPU")
   ap.add_argument("--no-reference", action="store_true", help="skip Warp's SPH example and MuJoCo Warp alone")
+  ap.add_argument("--fast-math", action="store_true", help="the paper scene's fused sponge solve with fast math (`SpongeModel.fast_math`)")
+  ap.add_argument("--search-every-iteration", action="store_true",
+                  help="the sponge's contacts searched in every iteration, as before the candidates were gathered per solve "
+                       "(`SpongeModel.candidates`: the same results, the old cost)")
   ap.add_argument("--out", default=None)
   ap.add_argument("--plot", default=None, metavar="JSON", help="plot a results file (PNG beside it) and exit")
   args = ap.parse_args()
+  global FAST_MATH, SEARCH_EVERY_ITERATION  # pylint: disable=global-statement
+  FAST_MATH, SEARCH_EVERY_ITERATION = args.fast_math, args.search_every_iteration
   if args.plot:
     print(plot(args.plot))
     return
@@ -154,7 +164,8 @@ def main():
   wp.init()
   device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
   w, h = args.size
-  res = {"device": str(device), "device_name": device.name, "warp": wp.__version__, "paper_ms": PAPER_MS,
+  res = {"device": str(device), "device_name": device.name, "warp": wp.__version__, "fast_math": FAST_MATH,
+         "search_every_iteration": SEARCH_EVERY_ITERATION, "paper_ms": PAPER_MS,
          "real_time_ms": REAL_TIME_MS, "target_ms": TARGET_MS, "particles": [], "nodes": [], "worlds": [],
          "warp_example_sph": [], "rigid": [], "combined": []}
   cases = [("particles", n) for n in args.particles if "particles" in args.sweeps]

@@ -6,8 +6,8 @@
 #   OUT=/tmp/res bash benchmarks/gpu.sh [tests|figure3|phases|kernels|ppo|sponge|robot|envs|render|fluid ...]
 # Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
 # compilation on the card.
-# Limits per part in seconds: T_TESTS (TESTS_ARGS: pytest options, e.g. "-x"), T_SPONGE, T_ROBOT (ROBOT_ARGS, e.g. "--solve colors shared"), T_RENDER, T_ENVS (200, 150, 150, 150, 240),
-# T_FLUID (200), T_PHASES (120; PHASES_ARGS), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"). At most eight files land in $OUT, as many as the device tool brings back.
+# Limits per part in seconds: T_TESTS (TESTS_ARGS: pytest options, e.g. "-x"), T_SPONGE, T_ROBOT (ROBOT_ARGS, e.g. "--solve colors shared"), T_RENDER, T_ENVS (200, 150, 150, 150, 240; ENVS_ARGS, e.g. "--nworld 4096 --graph-only --search-every-iteration"),
+# T_FLUID (200), T_PHASES (120; PHASES_ARGS), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"; FIG3B_ARGS: a second figure3 run). At most eight files land in $OUT, as many as the device tool brings back.
 set -u
 export PYTHONUNBUFFERED=1
 # CUBIN output, so a cache built without a card by benchmarks/aot_cache.py is found (Warp picks PTX
@@ -24,13 +24,14 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee -a "$log"
 for part in $parts; do
   echo "== $part $(date +%T)" | tee -a "$log"
   case $part in
-    figure3) timeout ${T_FIG3:-400} python benchmarks/figure3.py ${FIG3_ARGS:-} --out "$out/figure3.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
+    figure3) timeout ${T_FIG3:-400} python benchmarks/figure3.py ${FIG3_ARGS:-} --out "$out/figure3.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log"
+      [ -z "${FIG3B_ARGS:-}" ] || timeout ${T_FIG3:-400} python benchmarks/figure3.py $FIG3B_ARGS --out "$out/figure3b.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     phases) timeout ${T_PHASES:-120} python benchmarks/phases.py ${PHASES_ARGS:-} --out "$out/phases.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     kernels) timeout ${T_KERNELS:-120} python benchmarks/kernels.py ${KERNELS_ARGS:-} --out "$out/kernels.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log"
       [ -z "${KERNELS2_ARGS:-}" ] || timeout ${T_KERNELS:-120} python benchmarks/kernels.py $KERNELS2_ARGS --out "$out/kernels2.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     ppo) timeout ${T_PPO:-240} python demos/train.py --task mjsponge/${PPO_TASK:-Lift-v0} --num-envs ${PPO_ENVS:-4096} --iterations ${PPO_ITERS:-200} --device cuda --save-every 100000 --out "$out/ppo" 2>&1 | grep -v "^Module" | tail -40 | tee -a "$log" ;;
     sponge) timeout ${T_SPONGE:-150} python benchmarks/sponge.py --solve fused colors --cases 1000x1 10000x1 100000x1 1000x256 1000x4096 --out "$out/sponge.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
-    envs) timeout ${T_ENVS:-240} python benchmarks/envs.py --tasks Lift-v0 Squeeze-v0 --nworld 1 64 1024 4096 --steps ${ENV_STEPS:-10} --out "$out/envs.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
+    envs) timeout ${T_ENVS:-240} python benchmarks/envs.py ${ENVS_ARGS:---nworld 1 64 1024 4096} --tasks Lift-v0 Squeeze-v0 --steps ${ENV_STEPS:-10} --out "$out/envs.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     robot) timeout ${T_ROBOT:-150} python benchmarks/robot.py ${ROBOT_ARGS:-} --out "$out/robot.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     render) timeout ${T_RENDER:-150} python benchmarks/render.py --cases render sim_render batch --out "$out/render.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     fluid) timeout ${T_FLUID:-200} python benchmarks/fluid.py --cases 8000x1 256000x1 1000000x1 4000x64 --out "$out/fluid.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;

@@ -9,7 +9,8 @@ and multipliers, with parts of it left out: the rigid contacts (no colliders), t
 pushes (no surface nodes), both, and all of it (no iterations: the launch and its copies). The
 differences give each phase's cost per iteration; "with_gathers" adds what runs before the launch
 (the BVH's refit, the candidates' gathers); the colours alone divided by 24 passes and the
-iterations give one colour pass, a block barrier included. "every_query" is the whole solve the
+iterations give one colour pass, a block barrier included. "fast_math" is the solve compiled with
+CUDA's approximate division and square root (`SpongeModel.fast_math`). "every_query" is the whole solve the
 way it ran before the candidates were gathered once per solve: each surface node asks the BVH in
 every iteration and each node tests every geom (the same results, `tests/test_selfcontact.py`,
 `tests/test_sponge.py`).
@@ -126,6 +127,10 @@ def profile(name, device, reps, rounds):
     solver.solve(model, state, cs, poses, dt, imp)
 
   ms["with_gathers"] = _timed(device, reps, rounds, whole)
+  model.fast_math = True  # approximate division and square root (CUDA only)
+  ms["fast_math"] = variant()
+  ms["fast_math_colours"] = variant(ncollider=0, surf=empty)
+  model.fast_math = False
   ms = {k: v - base for k, v in ms.items()}
   it = model.iterations
   us_iter = lambda a, b: (ms[a] - ms[b]) / it * 1e3
@@ -135,6 +140,7 @@ def profile(name, device, reps, rounds):
     "ncollider": cs.ncollider, "iterations": it, "largest_colour": int(sizes.max()),
     "ms_per_solve": ms,
     "us_per_colour_pass": (ms["colours"] - ms["no_iterations"]) / (it * lattice.NCOLOR) * 1e3,
+    "us_per_colour_pass_fast_math": (ms["fast_math_colours"] - ms["no_iterations"]) / (it * lattice.NCOLOR) * 1e3,
     "us_contacts_per_iteration": us_iter("no_pushes", "colours"),
     "us_pushes_per_iteration": us_iter("no_contacts", "colours"),
     "us_both_per_iteration": us_iter("full", "colours"),
@@ -144,7 +150,7 @@ def profile(name, device, reps, rounds):
   }
   print(f"{name}: {model.nnode} nodes, {row['ntet']} tets (largest colour {row['largest_colour']}), {row['nsurf']} surface nodes, "
         f"{cs.ncollider} colliders, {it} iterations; ms per solve " + ", ".join(f"{k} {v:.4f}" for k, v in ms.items()))
-  print(f"  colour pass {row['us_per_colour_pass']:.2f} us; per iteration: contacts {row['us_contacts_per_iteration']:.2f} us, "
+  print(f"  colour pass {row['us_per_colour_pass']:.2f} us ({row['us_per_colour_pass_fast_math']:.2f} with fast math); per iteration: contacts {row['us_contacts_per_iteration']:.2f} us, "
         f"pushes {row['us_pushes_per_iteration']:.2f} us, both {row['us_both_per_iteration']:.2f} us "
         f"({row['us_both_per_iteration_every_query']:.2f} us searching every iteration); {row['pairs_per_surface_node']:.2f} candidate "
         f"pairs per surface node, {row['geoms_per_node']:.2f} geoms per node")

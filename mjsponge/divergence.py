@@ -23,6 +23,9 @@ from .geometry import ColliderPoses, Colliders
 from .sponge.model import NodeModel
 from .types import Health
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 SPEED_FACTOR = 4.0  # deformation speed / the scene's bound that counts as a blow-up
 
 

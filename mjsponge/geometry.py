@@ -15,6 +15,9 @@ import mujoco
 import numpy as np
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 GEOM_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 GEOM_SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 GEOM_CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)

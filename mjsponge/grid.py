@@ -22,6 +22,9 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.struct
 class Grid:

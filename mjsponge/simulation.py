@@ -23,6 +23,9 @@ from .views import FluidView, SpongeView
 from .water import model as water_model
 from .water import solver as water_solver
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 class SimulationDiverged(RuntimeError):
   """The simulation produced NaN, lost particles out of its domain, or blew a sponge apart."""

@@ -36,6 +36,9 @@ from .couplings import bodies
 from .sponge import solver as sponge
 from .water import solver as water
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def count_step(mask_in: wp.array(dtype=bool), step_out: wp.array(dtype=int)):

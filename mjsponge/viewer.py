@@ -24,6 +24,9 @@ import mujoco
 import numpy as np
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 WATER_MODES = ("particles", "none")
 DRY_RGB = (0.97, 0.72, 0.22)  # dry foam: yellow-orange
 WET_RGB = (0.36, 0.21, 0.08)  # soaked: dark brown

@@ -81,3 +81,23 @@ def test_pore_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
       a, b = view.positions(), getattr(shared, kind)[name].positions()
       assert np.isfinite(b).all()
       np.testing.assert_allclose(b, a, atol=1e-4, err_msg=name)
+
+
+@cuda
+def test_fused_solve_with_fast_math_follows_the_exact_one_on_the_card():
+  """`SpongeModel.fast_math` (approximate division and square root in the fused solve): a hanging
+  sponge thrown sideways, 30 steps; the two solves' nodes agree within 1% of how far they moved."""
+  path = os.path.join(ROOT, "models", "sponge_hang.xml")
+  exact, fast = (mjsponge.load(path, nworld=4, device="cuda") for _ in range(2))
+  x0 = exact.sponges["sponge"].positions()
+  for sim in (exact, fast):
+    sim.sponge_model.fused_solve = True
+  fast.sponge_model.fast_math = True
+  for sim in (exact, fast):
+    sim.sponges["sponge"].set_velocities(np.array([0.2, 0.0, -0.1]))
+    sim.step(30)
+  a, b = exact.sponges["sponge"].positions(), fast.sponges["sponge"].positions()
+  assert np.isfinite(b).all()
+  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  print(f"moved {moved * 1e3:.3f} mm, apart {apart * 1e3:.5f} mm")
+  assert apart <= 0.01 * moved, (moved, apart)

@@ -34,6 +34,9 @@ import warp as wp
 
 from ..geometry import ColliderPoses, ColliderSet, rotation_from_omega
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @dataclasses.dataclass
 class BodyMotion:

@@ -44,6 +44,9 @@ from ..water.model import FluidMaterial, FluidModel, FluidParams, FluidState
 from ..water.solver import tait_pressure
 from ..water.sph import cubic_dw, cubic_w
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.struct
 class ControlNodes:

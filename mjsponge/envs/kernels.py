@@ -21,6 +21,9 @@ import warp as wp
 
 from ..types import INT_MAX
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 # task kinds (the reward branch of `_observe`)
 LIFT = 0
 SQUEEZE = 1

@@ -17,6 +17,9 @@ from ..grid import Grid, cell_coords, cell_index, neighbour_cell, neighbourhood
 from .shading import FAR, Lights, Look, View, project, sample_image, sky, world_ray
 from ..water.sph import cubic_dw, cubic_w
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 MAX_STEPS = 4096  # per ray, a guard; a ray through the whole grid takes far fewer
 
 

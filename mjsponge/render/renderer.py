@@ -38,6 +38,9 @@ from .bodies import RENDERED_GROUPS, body_camera
 from ..grid import CellSort
 from ..water.sph import cubic_w_host
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 MAX_SIZE = 8192  # pixels per side
 DEFAULT_FOVY = 45.0  # degrees, MuJoCo's default
 FREE_AZIMUTH, FREE_ELEVATION = 90.0, -30.0  # the default framing looks along +y, down 30 degrees

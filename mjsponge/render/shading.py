@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 FAR = 1.0e10  # distance of a ray that meets nothing, m
 
 

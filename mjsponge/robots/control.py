@@ -30,6 +30,9 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 # per-world control modes of the arm
 MODE_JOINT = 0  # hold the joint targets q_target
 MODE_POSITION = 1  # Cartesian: site position

@@ -8,6 +8,9 @@ from typing import Optional
 
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @dataclasses.dataclass
 class SpongePose:

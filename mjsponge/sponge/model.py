@@ -98,6 +98,10 @@ class SpongeModel:
   color_start_d: wp.array = None  # color_start on the device
   fused_solve: bool = None  # None: `sponge.solver.use_fused` decides (device, graph capture, size)
   shared_solve: bool = False  # the fused solve with a world's nodes in shared memory (`sponge.solver.use_shared`)
+  # gather each solve's contact candidates once (False: every iteration searches the BVH and
+  # tests every geom, with the same results; the benchmarks' baseline)
+  candidates: bool = True
+  fast_math: bool = False  # the fused solve on CUDA with approximate division and square root (`sponge.solver.solve_fused_fast`)
 
   @property
   def spacing_max(self) -> float:

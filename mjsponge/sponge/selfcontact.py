@@ -32,6 +32,9 @@ import warnings
 import numpy as np
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 RADIUS = 0.3  # spacings: the sphere of a surface node
 # spacings: pairs of one sponge closer at rest never touch (their tets keep them apart). At 1.5,
 # an 8 mm bar pressed 57% into a slab folded the slab's sides until nodes 1.6 spacings apart at
@@ -310,10 +313,14 @@ class SelfContact:
     wp.launch(node_bounds, dim=(state.nworld, self.nsurf), inputs=[self.surf, self.nnode, x_prev, dx],
               outputs=[self.lowers, self.uppers], device=x_prev.device)
 
-  def refit(self, state):
-    """The BVH at the solve's predicted positions, and each surface node's candidates."""
+  def refit(self, state, gather: bool = True):
+    """The BVH at the solve's predicted positions, and each surface node's candidates (gather:
+    False marks every node's as too many, so that each iteration searches the BVH)."""
     self._bounds(state, state.x_prev, state.dx)
     self.bvh.refit()
+    if not gather:
+      self.pairs.count.fill_(-1)
+      return
     wp.launch(gather_pairs, dim=(state.nworld, self.nsurf), inputs=[self.surf, self._sponge, self._rest, self.nnode, state.x_prev, state.dx],
               outputs=[self.pairs], device=state.x.device)
 

@@ -14,6 +14,9 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @dataclasses.dataclass
 class Shape:

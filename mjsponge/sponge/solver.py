@@ -27,6 +27,9 @@ from . import lattice, selfcontact
 
 from .model import NCON, NearGeoms, NodeModel, RigidMoments, SpongeModel, SpongeState, TetModel
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 NCOLOR_K = wp.constant(lattice.NCOLOR)
 GEOM_ELLIPSOID_K = wp.constant(GEOM_ELLIPSOID)
 GEOM_MESH_K = wp.constant(GEOM_MESH)
@@ -494,8 +497,7 @@ def _sweeps(
     _block_sync()
 
 
-@wp.kernel
-def solve_fused(
+def _solve_fused(
   # Model:
   tets: TetModel,
   nodes: NodeModel,
@@ -525,6 +527,13 @@ def solve_fused(
   worldid, lane = wp.tid()
   _sweeps(tets, nodes, colliders, ncollider, near, nnode, worldid * nnode, margin, iterations, color_start, surf, rest, dt, nlane, worldid, lane,
           poses, inv_mass, x_prev, pairs, dx, lam, body_impulse, push)
+
+
+solve_fused = wp.kernel(_solve_fused)
+# The same solve with CUDA's approximate division and square root (within 2 ulp) and denormals
+# flushed to zero: a colour pass waits on its tets' seven dependent projections, each with a square
+# root and divisions in its chain. The CPU ignores the option. Chosen by `SpongeModel.fast_math`.
+solve_fused_fast = wp.kernel(_solve_fused, module="unique", module_options={"fast_math": True, "enable_backward": False})
 
 
 # nodes per world solve_shared holds: dx and the inverse mass, 16 KB of shared memory (a block may
@@ -758,8 +767,9 @@ def launch_fused(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_
   nw, nn, dev = state.nworld, model.nnode, state.x.device
   nlane = FUSED_BLOCK if dev.is_cuda else 1
   sc = state.surfaces
+  kernel = solve_fused_fast if model.fast_math and dev.is_cuda else solve_fused
   wp.launch_tiled(
-    solve_shared if use_shared(model, dev) else solve_fused, dim=[nw], block_dim=nlane,
+    solve_shared if use_shared(model, dev) else kernel, dim=[nw], block_dim=nlane,
     inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider if ncollider is None else ncollider, state.near if near is None else near, nn, model.margin,
             model.iterations if iterations is None else iterations, model.color_start_d, sc.surf if surf is None else surf,
             model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.pairs if pairs is None else pairs, state.dx, state.lam, body_impulse, sc.corr],
@@ -772,8 +782,10 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
   sponges' surfaces pushed out of each other (`selfcontact`): launches per colour and sweep, or
   (`use_fused`) all of them in one launch."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
-  state.surfaces.refit(state)
-  if cs.ncollider:
+  state.surfaces.refit(state, model.candidates)
+  if cs.ncollider and not model.candidates:
+    state.near.count.fill_(-1)
+  elif cs.ncollider:
     wp.launch(
       gather_near, dim=(nw, nn),
       inputs=[model.nodes, cs.colliders, cs.ncollider, nn, NEAR_REACH * model.spacing_max, dt, poses_next, state.x_prev, state.dx],

@@ -20,6 +20,9 @@ from ..types import Health
 from .model import FluidMaterial, FluidModel, FluidParams, FluidState, WallTables
 from .sph import cohesion_c, cubic_dw, cubic_w, table_lookup
 
+# no kernel here is differentiated: without adjoints each module compiles in about half the time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def tait_pressure(mat: FluidMaterial, rho: float):
