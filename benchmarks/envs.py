@@ -18,10 +18,12 @@ import warp as wp
 from mjsponge.envs.vector import SpongeVectorEnv
 
 
-def bench(task, nworld, steps, device, graph, candidates=True):
+def bench(task, nworld, steps, device, graph, baseline=False):
   env = SpongeVectorEnv(task, num_envs=nworld, device=device, randomize="init")
   env.use_graph = graph
-  env.sim.sponge_model.candidates = candidates  # False: the contacts searched in every iteration
+  # the sponge solve as before 2026-12-22: exact math, the contacts searched in every iteration
+  env.sim.sponge_model.candidates = not baseline
+  env.sim.sponge_model.fast_math = env.sim.sponge_model.fast_math and not baseline
   env.reset(seed=0)
   rng = np.random.default_rng(0)
   acts = rng.uniform(-1, 1, (steps + 2, nworld, env.nact)).astype(np.float32)
@@ -36,7 +38,7 @@ def bench(task, nworld, steps, device, graph, candidates=True):
   return {"task": task, "nworld": nworld, "graph": graph, "steps": steps, "seconds": dt, "env_steps_per_s": nworld * steps / dt,
           "device": str(env.device), "name": wp.get_device(device).name, "particles": 0 if env.sim.water_model is None else env.sim.water_model.n,
           "nodes": env.sim.sponge_model.nnode,
-          "candidates": candidates}
+          "baseline": baseline}
 
 
 def main():
@@ -47,8 +49,9 @@ def main():
   p.add_argument("--device", default=None)
   p.add_argument("--out", required=True)
   p.add_argument("--graph-only", action="store_true", help="skip the eager runs")
-  p.add_argument("--search-every-iteration", action="store_true",
-                 help="also each case with the sponge's contacts searched in every iteration (`SpongeModel.candidates` off)")
+  p.add_argument("--baseline", action="store_true",
+                 help="also each case with the sponge solve as before 2026-12-22 (exact math, contacts searched in every iteration: "
+                      "`SpongeModel.fast_math` and `candidates` off)")
   args = p.parse_args()
   device = args.device or ("cuda" if wp.is_cuda_available() else "cpu")
   rows = []
@@ -56,8 +59,8 @@ def main():
     for n in args.nworld:
       graphs = (True,) if args.graph_only else (True, False)
       for graph in (graphs if wp.get_device(device).is_cuda else (False,)):
-        for cand in ((True, False) if args.search_every_iteration else (True,)):
-          r = bench(task, n, args.steps, device, graph, cand)
+        for base in ((False, True) if args.baseline else (False,)):
+          r = bench(task, n, args.steps, device, graph, base)
           print(json.dumps(r), flush=True)
           rows.append(r)
           with open(args.out, "w") as f:  # after every case: a run cut off keeps what it measured

@@ -33,7 +33,7 @@ import results_file
 import robot
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAST_MATH = False  # --fast-math
+FAST_MATH = True  # --exact-math: False
 SEARCH_EVERY_ITERATION = False  # --search-every-iteration
 SQUEEZE = os.path.join(ROOT, "models", "robots", "squeeze.xml")
 PAPER_MS = 30.0  # GTX 1080 Ti, 8192 particles and 1024 nodes, with rendering
@@ -146,7 +146,7 @@ def main():
   ap.add_argument("--size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"))
   ap.add_argument("--quick", action="store_true", help="tiny sizes, for a check on the CPU")
   ap.add_argument("--no-reference", action="store_true", help="skip Warp's SPH example and MuJoCo Warp alone")
-  ap.add_argument("--fast-math", action="store_true", help="the paper scene's fused sponge solve with fast math (`SpongeModel.fast_math`)")
+  ap.add_argument("--exact-math", action="store_true", help="the paper scene's sponge solve without fast math (`SpongeModel.fast_math`)")
   ap.add_argument("--search-every-iteration", action="store_true",
                   help="the sponge's contacts searched in every iteration, as before the candidates were gathered per solve "
                        "(`SpongeModel.candidates`: the same results, the old cost)")
@@ -154,7 +154,7 @@ def main():
   ap.add_argument("--plot", default=None, metavar="JSON", help="plot a results file (PNG beside it) and exit")
   args = ap.parse_args()
   global FAST_MATH, SEARCH_EVERY_ITERATION  # pylint: disable=global-statement
-  FAST_MATH, SEARCH_EVERY_ITERATION = args.fast_math, args.search_every_iteration
+  FAST_MATH, SEARCH_EVERY_ITERATION = not args.exact_math, args.search_every_iteration
   if args.plot:
     print(plot(args.plot))
     return

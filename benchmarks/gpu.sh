@@ -6,7 +6,7 @@
 #   OUT=/tmp/res bash benchmarks/gpu.sh [tests|figure3|phases|kernels|ppo|sponge|robot|envs|render|fluid ...]
 # Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
 # compilation on the card.
-# Limits per part in seconds: T_TESTS (TESTS_ARGS: pytest options, e.g. "-x"), T_SPONGE, T_ROBOT (ROBOT_ARGS, e.g. "--solve colors shared"), T_RENDER, T_ENVS (200, 150, 150, 150, 240; ENVS_ARGS, e.g. "--nworld 4096 --graph-only --search-every-iteration"),
+# Limits per part in seconds: T_TESTS (TESTS_ARGS: pytest options, e.g. "-x"), T_SPONGE, T_ROBOT (ROBOT_ARGS, e.g. "--solve colors shared"), T_RENDER, T_ENVS (200, 150, 150, 150, 240; ENVS_ARGS, e.g. "--nworld 4096 --graph-only --baseline"),
 # T_FLUID (200), T_PHASES (120; PHASES_ARGS), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"; FIG3B_ARGS: a second figure3 run). At most eight files land in $OUT, as many as the device tool brings back.
 set -u
 export PYTHONUNBUFFERED=1

@@ -122,11 +122,11 @@ def profile(name, device, steps, bandwidth, solve="auto"):
   from mjsponge.sponge.solver import use_fused  # pylint: disable=import-outside-toplevel
 
   # fixed, so that the eager launches profiled below run the solve the graph runs ("auto": the
-  # rule's choice for a captured step; "search": the rule's, its contacts searched in every iteration)
+  # rule's choice for a captured step; "exact" and "search" as `--solve` says)
   auto = use_fused(sim.sponge_model, device, sim.nworld, captured=True)
   sim.sponge_model.fused_solve = auto if solve in ("auto", "search") else solve != "colors"
   sim.sponge_model.shared_solve = solve == "shared"
-  sim.sponge_model.fast_math = solve == "fast"
+  sim.sponge_model.fast_math = solve not in ("exact", "search")
   sim.sponge_model.candidates = solve != "search"
   sim.check_every = 10**9
   sim.step(3)  # compile, capture
@@ -182,9 +182,10 @@ def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
   ap.add_argument("--steps", type=int, default=5)
-  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "search", "fused", "shared", "fast", "colors"],
-                  help="the sponge solve, each in turn: chosen by the rule (auto; search: with the contacts searched in every iteration), one launch per substep (its nodes in global or, where "
-                       "they fit, shared memory, or compiled with fast math), one per colour")
+  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "search", "exact", "fused", "shared", "colors"],
+                  help="the sponge solve, each in turn: chosen by the rule (auto; exact: without fast math; search: the solve as before the "
+                       "candidates were gathered, exact and searching the contacts in every iteration), one launch per substep (its nodes in global or, where "
+                       "they fit, shared memory), one per colour")
   ap.add_argument("--lanes", type=int, nargs="*", default=[None], choices=[1, 2, 4, 8, 16, 32], metavar="L",
                   help="the pore kernels' most threads per particle (a power of two within a CUDA warp), each in turn "
                        "(default: mjsponge.lanes.MAX_LANES); the rule may give a scene fewer")

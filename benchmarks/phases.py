@@ -83,6 +83,7 @@ def profile(name, device, reps, rounds):
   sim = mjsponge.load(SCENES[name] or render.paper_scene(), device=device)
   sm = sim.sponge_model
   sm.fused_solve = True
+  sm.fast_math = False  # the variants below exact; "fast_math" with it
   sim.check_every = 10**9
   model, state, cs, poses, dt, imp = _last_solve(sim)
   dx0, lam0 = wp.clone(state.dx), wp.clone(state.lam)

@@ -57,8 +57,11 @@ def time_sponge(nworld, device, steps, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(SCENE, nworld=nworld, device=device)
-  sim.sponge_model.fused_solve = {"auto": None, "fused": True, "shared": True, "colors": False}[solve]
+  sim.sponge_model.fused_solve = {"auto": None, "search": None, "fused": True, "shared": True, "colors": False}[solve]
   sim.sponge_model.shared_solve = solve == "shared"
+  # "search": the solve as before 2026-12-22's fourth session (exact math, contacts searched in every iteration)
+  sim.sponge_model.candidates = solve != "search"
+  sim.sponge_model.fast_math = solve != "search"
   sim.check_every = 10**9
   ms = _timed(lambda: sim.step(1), device, steps)
   sim.check()
@@ -90,7 +93,7 @@ def main():
   ap.add_argument("--device", default=None)
   ap.add_argument("--nworld", type=int, nargs="*", default=[1, 64, 1024, 4096])
   ap.add_argument("--steps", type=int, default=20)
-  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "fused", "shared", "colors"],
+  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "search", "fused", "shared", "colors"],
                   help="the sponge solve, each in turn (benchmarks/sponge.py)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()

@@ -38,6 +38,8 @@ def test_fused_solve_matches_the_colour_launches_on_the_card(shared):
   launches, fused = (mjsponge.load(path, nworld=4, device="cuda") for _ in range(2))
   launches.sponge_model.fused_solve = False
   fused.sponge_model.fused_solve = True
+  for sim in (launches, fused):  # the shared solve has no fast-math variant
+    sim.sponge_model.fast_math = False
   fused.sponge_model.shared_solve = shared
   from mjsponge.sponge.solver import use_shared  # pylint: disable=import-outside-toplevel
 
@@ -84,15 +86,18 @@ def test_pore_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
 
 
 @cuda
-def test_fused_solve_with_fast_math_follows_the_exact_one_on_the_card():
-  """`SpongeModel.fast_math` (approximate division and square root in the fused solve): a hanging
-  sponge thrown sideways, 30 steps; the two solves' nodes agree within 1% of how far they moved."""
+@pytest.mark.parametrize("fused", [True, False], ids=["fused", "colours"])
+def test_solve_with_fast_math_follows_the_exact_one_on_the_card(fused):
+  """`SpongeModel.fast_math` (approximate division and square root in the tet projections, the
+  default on CUDA): a hanging sponge thrown sideways, 30 steps; the nodes of the fast and the
+  exact solve agree within 1% of how far they moved."""
   path = os.path.join(ROOT, "models", "sponge_hang.xml")
   exact, fast = (mjsponge.load(path, nworld=4, device="cuda") for _ in range(2))
   x0 = exact.sponges["sponge"].positions()
   for sim in (exact, fast):
-    sim.sponge_model.fused_solve = True
-  fast.sponge_model.fast_math = True
+    sim.sponge_model.fused_solve = fused
+  exact.sponge_model.fast_math = False
+  assert fast.sponge_model.fast_math
   for sim in (exact, fast):
     sim.sponges["sponge"].set_velocities(np.array([0.2, 0.0, -0.1]))
     sim.step(30)

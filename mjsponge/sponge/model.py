@@ -101,7 +101,9 @@ class SpongeModel:
   # gather each solve's contact candidates once (False: every iteration searches the BVH and
   # tests every geom, with the same results; the benchmarks' baseline)
   candidates: bool = True
-  fast_math: bool = False  # the fused solve on CUDA with approximate division and square root (`sponge.solver.solve_fused_fast`)
+  # the tet projections on CUDA with approximate division and square root (`sponge.solver.solve_fused_fast`,
+  # `solve_color_fast`; the shared-memory solve stays exact); False: IEEE division and square root, as on the CPU
+  fast_math: bool = True
 
   @property
   def spacing_max(self) -> float:

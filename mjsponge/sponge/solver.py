@@ -204,8 +204,7 @@ def _solve_tet(
     _pin_reaction(nodes, poses, colliders, worldid, loc[3], xp[ids[3]] + p3, imp3, body_impulse)
 
 
-@wp.kernel
-def solve_color(
+def _solve_color(
   # Model:
   tets: TetModel,
   nodes: NodeModel,
@@ -225,6 +224,10 @@ def solve_color(
   """One colour pass: tets [first, first + dim) of every world."""
   worldid, k = wp.tid()
   _solve_tet(tets, nodes, colliders, worldid * nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+
+
+solve_color = wp.kernel(_solve_color)
+solve_color_fast = wp.kernel(_solve_color, module="unique", module_options={"fast_math": True, "enable_backward": False})
 
 
 @wp.kernel
@@ -531,8 +534,10 @@ def _solve_fused(
 
 solve_fused = wp.kernel(_solve_fused)
 # The same solve with CUDA's approximate division and square root (within 2 ulp) and denormals
-# flushed to zero: a colour pass waits on its tets' seven dependent projections, each with a square
-# root and divisions in its chain. The CPU ignores the option. Chosen by `SpongeModel.fast_math`.
+# flushed to zero (`SpongeModel.fast_math`, also `solve_color_fast`): a colour pass waits on its
+# tets' seven dependent projections, each with a square root and divisions in its chain; on an
+# H100 a pass of the paper scene took 3.40 us instead of 4.83 (benchmarks/phases.py). The CPU
+# ignores the option.
 solve_fused_fast = wp.kernel(_solve_fused, module="unique", module_options={"fast_math": True, "enable_backward": False})
 
 
@@ -794,12 +799,13 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
   if use_fused(model, dev, nw):
     launch_fused(model, state, cs, poses_next, dt, body_impulse)
     return
+  color_kernel = solve_color_fast if model.fast_math and dev.is_cuda else solve_color
   for _ in range(model.iterations):
     for c in range(lattice.NCOLOR):
       a, b = int(model.color_start[c]), int(model.color_start[c + 1])
       if b > a:
         wp.launch(
-          solve_color, dim=(nw, b - a),
+          color_kernel, dim=(nw, b - a),
           inputs=[model.tets, model.nodes, cs.colliders, nn, a, dt, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam,
                   body_impulse],
           device=dev,
