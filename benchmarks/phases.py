@@ -96,6 +96,7 @@ def profile(name, device, reps, rounds):
   # the pushes' and contacts' candidates all marked "too many": the per-iteration searches
   every_pairs = selfcontact.Pairs()
   every_pairs.bvh = state.surfaces.pairs.bvh
+  every_pairs.root = state.surfaces.pairs.root
   every_pairs.item = state.surfaces.pairs.item
   every_pairs.count = wp.full(state.surfaces.pairs.count.shape, -1, dtype=int, device=device)
   every_near = NearGeoms()

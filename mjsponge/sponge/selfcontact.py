@@ -100,6 +100,7 @@ class Pairs:
   """One solve's candidate contacts of every world's surface nodes (`gather_pairs`)."""
 
   bvh: wp.uint64  # the spheres' BVH, a group per world
+  root: wp.array(dtype=int)  # (nworld,) each world's group root in it (`group_roots`)
   item: wp.array2d(dtype=int)  # (nworld * nsurf, MAX_PAIRS) candidate surface nodes, indices within a world
   count: wp.array(dtype=int)  # (nworld * nsurf,) candidates; -1: more than MAX_PAIRS, the BVH is asked each iteration
 
@@ -136,6 +137,14 @@ def _may_touch(surf: SurfaceNodes, sponge: wp.array(dtype=int), rest: wp.array(d
 
 
 @wp.kernel
+def group_roots(bvh: wp.uint64, root_out: wp.array(dtype=int)):
+  """Each world's group root: two binary searches over the leaves and a walk up the tree, found
+  once, as the tree's shape never changes (refits move its boxes only)."""
+  worldid = wp.tid()
+  root_out[worldid] = wp.bvh_get_group_root(bvh, worldid)
+
+
+@wp.kernel
 def gather_pairs(
   surf: SurfaceNodes,
   sponge: wp.array(dtype=int),
@@ -153,7 +162,7 @@ def gather_pairs(
   g = wp.vec3(surf.radius[s] + surf.reach[s])
   cap = pairs.item.shape[1]
   n = int(0)
-  q = wp.bvh_query_aabb(pairs.bvh, p - g, p + g, wp.bvh_get_group_root(pairs.bvh, worldid))
+  q = wp.bvh_query_aabb(pairs.bvh, p - g, p + g, pairs.root[worldid])
   item = int(0)
   while wp.bvh_query_next(q, item):
     t = item - worldid * nsurf
@@ -236,7 +245,7 @@ def push_node(
       acc += _pair_push(surf, friction, base, fw, s, pairs.item[row, c], p, wi, mu_i, inv_mass, x_prev, dx)
   else:
     ri = surf.radius[s]
-    q = wp.bvh_query_aabb(pairs.bvh, p - wp.vec3(ri), p + wp.vec3(ri), wp.bvh_get_group_root(pairs.bvh, worldid))
+    q = wp.bvh_query_aabb(pairs.bvh, p - wp.vec3(ri), p + wp.vec3(ri), pairs.root[worldid])
     item = int(0)
     while wp.bvh_query_next(q, item):
       t = item - worldid * nsurf
@@ -306,6 +315,8 @@ class SelfContact:
     self._sponge, self._rest = model.nodes.sponge, model.rest_d
     self.pairs = Pairs()
     self.pairs.bvh = self.bvh.id
+    self.pairs.root = wp.zeros(nworld, dtype=int, device=device)
+    wp.launch(group_roots, dim=nworld, inputs=[self.bvh.id], outputs=[self.pairs.root], device=device)
     self.pairs.item = wp.zeros((n, MAX_PAIRS), dtype=int, device=device)
     self.pairs.count = wp.zeros(n, dtype=int, device=device)
 

@@ -77,6 +77,7 @@ def _solve_tet(
   d: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  fresh: bool,  # the solve's first sweep: the multipliers start at zero (not read, as `lam` is not cleared)
 ):
   """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d.
   inv_mass, xp and d hold the nodes of every world (base: this world's first node) or views of
@@ -108,8 +109,10 @@ def _solve_tet(
   lbase = t * NCON
   # the multipliers too, loaded together up front: read inside the projections, each would wait
   # on its own memory round trip
-  lv = LamVec(lam[worldid, lbase], lam[worldid, lbase + 1], lam[worldid, lbase + 2], lam[worldid, lbase + 3],
-              lam[worldid, lbase + 4], lam[worldid, lbase + 5], lam[worldid, lbase + 6])
+  lv = LamVec()
+  if not fresh:
+    lv = LamVec(lam[worldid, lbase], lam[worldid, lbase + 1], lam[worldid, lbase + 2], lam[worldid, lbase + 3],
+                lam[worldid, lbase + 4], lam[worldid, lbase + 5], lam[worldid, lbase + 6])
   # per-node impulses from the constraints, handed to the body where a node is pinned
   imp0 = wp.vec3(0.0)
   imp1 = wp.vec3(0.0)
@@ -220,10 +223,11 @@ def _solve_color(
   dx: wp.array(dtype=wp.vec3),  # displacement from x_prev
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  fresh: bool,  # the solve's first sweep
 ):
   """One colour pass: tets [first, first + dim) of every world."""
   worldid, k = wp.tid()
-  _solve_tet(tets, nodes, colliders, worldid * nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+  _solve_tet(tets, nodes, colliders, worldid * nnode, first + k, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse, fresh)
 
 
 solve_color = wp.kernel(_solve_color)
@@ -242,11 +246,19 @@ def predict(
   v: wp.array(dtype=wp.vec3),
   x_prev: wp.array(dtype=wp.vec3),
   x_lo: wp.array(dtype=wp.vec3),  # what x could not hold of the last substep (`update_velocity`)
+  sponge_first: wp.array(dtype=int),
   dx: wp.array(dtype=wp.vec3),  # out: the predicted displacement from x_prev
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  moments: RigidMoments,  # out: cleared for `update_velocity`'s sums
 ):
   worldid, k = wp.tid()
   i = worldid * nnode + k
+  sp = nodes.sponge[k]
+  if k == sponge_first[sp]:
+    moments.first[worldid, sp] = wp.vec3(0.0)
+    moments.linear[worldid, sp] = wp.vec3(0.0)
+    moments.angular[worldid, sp] = wp.vec3(0.0)
+    moments.second[worldid, sp] = wp.mat33(0.0)
   x_prev[i] = x[i]
   cid = nodes.pin_collider[k]
   if cid >= 0:
@@ -474,7 +486,7 @@ def _sweeps(
     for c in range(NCOLOR_K):
       t = color_start[c] + lane
       while t < color_start[c + 1]:
-        _solve_tet(tets, nodes, colliders, base, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse)
+        _solve_tet(tets, nodes, colliders, base, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse, _it == 0)
         t += nlane
       _block_sync()
     if ncollider > 0:
@@ -706,11 +718,10 @@ def reset_nodes(
 
 
 def predict_positions(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: ColliderPoses, dt: float, body_impulse):
-  state.lam.zero_()
   wp.launch(
     predict, dim=(state.nworld, model.nnode),
     inputs=[model.nodes, cs.colliders, model.nnode, model.gravity, dt, poses_next, state.x, state.v, state.x_prev, state.x_lo,
-            state.dx, body_impulse],
+            model.sponge_first, state.dx, body_impulse, state.moments],
     device=state.x.device,
   )
 
@@ -800,14 +811,14 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
     launch_fused(model, state, cs, poses_next, dt, body_impulse)
     return
   color_kernel = solve_color_fast if model.fast_math and dev.is_cuda else solve_color
-  for _ in range(model.iterations):
+  for it in range(model.iterations):
     for c in range(lattice.NCOLOR):
       a, b = int(model.color_start[c]), int(model.color_start[c + 1])
       if b > a:
         wp.launch(
           color_kernel, dim=(nw, b - a),
           inputs=[model.tets, model.nodes, cs.colliders, nn, a, dt, poses_next, state.inv_mass, state.x_prev, state.dx, state.lam,
-                  body_impulse],
+                  body_impulse, it == 0],
           device=dev,
         )
     if cs.ncollider:
@@ -825,9 +836,6 @@ def finish(model: SpongeModel, state: SpongeState, dt: float, health: Health):
   nw, nn, dev = state.nworld, model.nnode, state.x.device
   mo = state.moments
   damped = model.damped
-  if damped:
-    for a in (mo.first, mo.linear, mo.angular, mo.second):
-      a.zero_()
   wp.launch(
     update_velocity, dim=(nw, nn),
     inputs=[model.nodes, nn, model.sponge_first, model.damping, dt, state.x_prev, state.dx, state.x_lo, state.x, state.v, mo, health],
