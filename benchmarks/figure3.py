@@ -92,6 +92,8 @@ def worlds_case(nworld, device, frames):
   import mjsponge
 
   sim = mjsponge.load(SQUEEZE, nworld=nworld, device=device)
+  sim.sponge_model.fast_math = FAST_MATH
+  sim.sponge_model.candidates = not SEARCH_EVERY_ITERATION
   sim.check_every = 10**9
   steps = max(1, round(1.0 / (60.0 * sim.timestep)))
   sim.step(steps)

@@ -124,7 +124,7 @@ def profile(name, device, steps, bandwidth, solve="auto"):
   # fixed, so that the eager launches profiled below run the solve the graph runs ("auto": the
   # rule's choice for a captured step; "exact" and "search" as `--solve` says)
   auto = use_fused(sim.sponge_model, device, sim.nworld, captured=True)
-  sim.sponge_model.fused_solve = auto if solve in ("auto", "search") else solve != "colors"
+  sim.sponge_model.fused_solve = auto if solve in ("auto", "search", "exact") else solve != "colors"
   sim.sponge_model.shared_solve = solve == "shared"
   sim.sponge_model.fast_math = solve not in ("exact", "search")
   sim.sponge_model.candidates = solve != "search"

@@ -34,11 +34,13 @@ def test_graph_replay_matches_cpu(scene):
 @cuda
 @pytest.mark.parametrize("shared", [False, True], ids=["global", "shared"])
 def test_fused_solve_matches_the_colour_launches_on_the_card(shared):
+  """Exact arithmetic (`fast_math` off; the shared solve has no fast variant, and with it the
+  fused launch's contacts are fast where the colour launches' are not)."""
   path = os.path.join(ROOT, "models", "sponge_hang.xml")
   launches, fused = (mjsponge.load(path, nworld=4, device="cuda") for _ in range(2))
   launches.sponge_model.fused_solve = False
   fused.sponge_model.fused_solve = True
-  for sim in (launches, fused):  # the shared solve has no fast-math variant
+  for sim in (launches, fused):
     sim.sponge_model.fast_math = False
   fused.sponge_model.shared_solve = shared
   from mjsponge.sponge.solver import use_shared  # pylint: disable=import-outside-toplevel
@@ -105,4 +107,5 @@ def test_solve_with_fast_math_follows_the_exact_one_on_the_card(fused):
   assert np.isfinite(b).all()
   moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
   print(f"moved {moved * 1e3:.3f} mm, apart {apart * 1e3:.5f} mm")
+  assert apart > 0.0, "no difference: the fast kernels did not run"
   assert apart <= 0.01 * moved, (moved, apart)

@@ -763,3 +763,54 @@ def test_geoms_gathered_near_each_node_give_the_contacts_of_every_geom(monkeypat
   assert np.abs(load[0]).max() > 0
   np.testing.assert_array_equal(load[0], load[1])
   np.testing.assert_array_equal(sims[0].data.qvel.numpy(), sims[1].data.qvel.numpy())
+
+
+SHAPES_ON_A_SPONGE = """<mujoco><extension><plugin plugin="mjsponge.sponge"/></extension>
+<option timestep="0.002"/>
+<asset><mesh name="octahedron" vertex="0 0 .012  .012 0 0  0 .012 0  -.012 0 0  0 -.012 0  0 0 -.012"/></asset>
+<worldbody><geom name="floor" type="plane" size="1 1 0.1"/>
+<body name="sponge" pos="0 0 0.0101"><plugin plugin="mjsponge.sponge"><config key="size" value="0.05 0.05 0.01"/>
+  <config key="spacing" value="0.01"/><config key="damping" value="5"/></plugin></body>
+<body pos="-0.025 -0.025 0.045"><freejoint/><geom type="sphere" size="0.012" density="300"/></body>
+<body pos="0.025 -0.025 0.045" euler="0 90 0"><freejoint/><geom type="capsule" size="0.008 0.012" density="300"/></body>
+<body pos="-0.025 0.025 0.045"><freejoint/><geom type="ellipsoid" size="0.014 0.01 0.008" density="300"/></body>
+<body pos="0.025 0.025 0.045" euler="30 0 0"><freejoint/><geom type="cylinder" size="0.01 0.008" density="300"/></body>
+<body pos="0 0 0.05"><freejoint/><geom type="mesh" mesh="octahedron" density="300"/></body>
+</worldbody></mujoco>"""
+
+
+def test_near_geoms_of_every_type_thrown_onto_a_sponge_give_the_contacts_of_every_geom(monkeypatch):
+  """A sphere, a capsule, an ellipsoid, a cylinder and a mesh thrown down at 1.5 m/s (spinning)
+  onto a sponge, 30 steps: with each solve's near geoms and with every node testing every geom,
+  the nodes and the bodies agree bit for bit; each shape pressed on the sponge, and was near some
+  nodes' predicted positions and left out of others' tests."""
+  import warp as wp
+
+  from mjsponge.sponge import solver
+
+  sims = [mjsponge.load(SHAPES_ON_A_SPONGE, device="cpu") for _ in range(2)]
+  near = sims[1].sponge_state.near
+  near.geom = wp.zeros((near.count.shape[0], 0), dtype=int, device="cpu")
+  for s in sims:
+    qv = s.data.qvel.numpy()
+    for b in range(5):
+      qv[0, 6 * b : 6 * b + 6] = [0.0, 0.0, -1.5, 3.0, -2.0, 5.0]
+    s.data.qvel.assign(qv)
+  reach = solver.NEAR_REACH
+  ncol = sims[0].colliders.ncollider
+  seen, pressed = np.zeros(ncol, int), np.zeros(ncol, bool)
+  nstep = 30
+  for _ in range(nstep):
+    sims[0].step(1)
+    monkeypatch.setattr(solver, "NEAR_REACH", 1e6)
+    sims[1].step(1)
+    monkeypatch.setattr(solver, "NEAR_REACH", reach)
+    count, geom = sims[0].sponge_state.near.count.numpy(), sims[0].sponge_state.near.geom.numpy()
+    for k in np.flatnonzero(count > 0):
+      seen[geom[k, : count[k]]] += 1
+    pressed |= np.abs(sims[0].colliders.colliders.impulse.numpy()[0, :, :3]).sum(axis=1) > 0
+  np.testing.assert_array_equal(sims[0].sponge_state.x.numpy(), sims[1].sponge_state.x.numpy())
+  np.testing.assert_array_equal(sims[0].data.qpos.numpy(), sims[1].data.qpos.numpy())
+  print("node-solves with each geom near (last solve of each step):", seen, "pressed:", pressed)
+  assert pressed[1:].all(), pressed  # every thrown shape pressed on the sponge
+  assert (seen[1:] < nstep * sims[0].sponge_model.nnode).all(), seen  # and was left out of some nodes' tests

@@ -99,10 +99,13 @@ class SpongeModel:
   fused_solve: bool = None  # None: `sponge.solver.use_fused` decides (device, graph capture, size)
   shared_solve: bool = False  # the fused solve with a world's nodes in shared memory (`sponge.solver.use_shared`)
   # gather each solve's contact candidates once (False: every iteration searches the BVH and
-  # tests every geom, with the same results; the benchmarks' baseline)
+  # tests every geom, with the same results while no node moves more than REACH within a solve;
+  # the benchmarks' baseline)
   candidates: bool = True
-  # the tet projections on CUDA with approximate division and square root (`sponge.solver.solve_fused_fast`,
-  # `solve_color_fast`; the shared-memory solve stays exact); False: IEEE division and square root, as on the CPU
+  # on CUDA the solve compiled with fast math (approximate division, square root and logarithm): the
+  # whole fused launch (`sponge.solver.solve_fused_fast`), the tet passes of colour launches
+  # (`solve_color_fast`); the shared-memory solve stays exact. False: IEEE arithmetic, as on the CPU.
+  # Like `fused_solve` and `candidates`, read when the step is captured: set it before the first step.
   fast_math: bool = True
 
   @property

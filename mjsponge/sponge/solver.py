@@ -481,7 +481,8 @@ def _sweeps(
 ):
   """A block's sweeps of one world: the colours, then the contacts and the surfaces' pushes, in
   turn, with a block barrier between them. The same arithmetic as the colour launches of `solve`,
-  in the same order for each tet and node."""
+  in the same order for each tet and node (but with `SpongeModel.fast_math` the fused launch's
+  contacts and pushes are compiled with fast math too, the colour launches' are not)."""
   for _it in range(iterations):
     for c in range(NCOLOR_K):
       t = color_start[c] + lane
@@ -545,11 +546,13 @@ def _solve_fused(
 
 
 solve_fused = wp.kernel(_solve_fused)
-# The same solve with CUDA's approximate division and square root (within 2 ulp) and denormals
-# flushed to zero (`SpongeModel.fast_math`, also `solve_color_fast`): a colour pass waits on its
-# tets' seven dependent projections, each with a square root and divisions in its chain; on an
-# H100 a pass of the paper scene took 3.40 us instead of 4.83 (benchmarks/phases.py). The CPU
-# ignores the option.
+# The same solve compiled with CUDA's fast math (`SpongeModel.fast_math`): approximate division
+# and square root (within 2 ulp), the hardware logarithm of the volume term (absolute error about
+# 2^-21, 5e-7 of ln J), denormals flushed to zero. It covers the whole fused launch (the tets,
+# the rigid contacts, the surfaces' pushes); for colour launches only the tet passes
+# (`solve_color_fast`). A colour pass waits on its tets' seven dependent projections, each with a
+# square root and divisions in its chain: on an H100 a pass of the paper scene took 3.40 us
+# instead of 4.83 (benchmarks/phases.py, one run). The CPU ignores the option.
 solve_fused_fast = wp.kernel(_solve_fused, module="unique", module_options={"fast_math": True, "enable_backward": False})
 
 
