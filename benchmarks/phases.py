@@ -4,8 +4,7 @@
   python benchmarks/phases.py --device cpu --reps 2        # a check that it runs
 
 One MuJoCo step of each scene runs as usual, and the last sponge solve's inputs are kept. That
-solve is then launched again and again from a CUDA graph, each time from the same displacements
-and multipliers, with parts of it left out: the rigid contacts (no colliders), the surfaces'
+solve is then launched again and again from a CUDA graph, each time from the same displacements, with parts of it left out: the rigid contacts (no colliders), the surfaces'
 pushes (no surface nodes), both, and all of it (no iterations: the launch and its copies). The
 differences give each phase's cost per iteration; "with_gathers" adds what runs before the launch
 (the BVH's refit, the candidates' gathers); the colours alone divided by 24 passes and the
@@ -86,7 +85,7 @@ def profile(name, device, reps, rounds):
   sm.fast_math = False  # the variants below exact; "fast_math" with it
   sim.check_every = 10**9
   model, state, cs, poses, dt, imp = _last_solve(sim)
-  dx0, lam0 = wp.clone(state.dx), wp.clone(state.lam)
+  dx0 = wp.clone(state.dx)  # the multipliers need no reset: the first sweep starts them at zero
   empty = selfcontact.SurfaceNodes()
   empty.node = wp.zeros(0, dtype=int, device=device)
   empty.radius = wp.zeros(0, dtype=float, device=device)
@@ -105,7 +104,6 @@ def profile(name, device, reps, rounds):
 
   def copies():
     wp.copy(state.dx, dx0)
-    wp.copy(state.lam, lam0)
 
   def variant(**kw):
     def body():
