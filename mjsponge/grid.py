@@ -5,16 +5,16 @@ One grid per fluid, cell size = the SPH kernel support, so the neighbours of a p
 cell's range in the sorted order is found by `cell_ranges` (`bin_points` runs the sequence); the
 fluid, the sponges' control nodes and the renderer each keep their own sort over the same grid.
 
-Every neighbour loop walks the cells around a point with `neighbourhood` and `neighbour_cell`:
+The neighbour loops of the step walk the cells around a point as runs along z (`neighbour_run`):
 
     nb = neighbourhood(grid, worldid, x, reach)
-    for q in range(nb.count):
-      cell = neighbour_cell(grid, nb, q)
-      for j in range(cell_start[cell], cell_end[cell]):
+    for q in range(nb.runs):
+      r = neighbour_run(grid, nb, q, cell_start, cell_end)
+      for j in range(r[0], r[1]):
         ...
 
-The cells come in x-major, z-minor order, the same in every kernel (results are reproducible
-bit for bit on the CPU).
+or cell by cell (`neighbour_cell`, over `nb.count`). Either way the entries come in x-major,
+z-minor order, the same in every kernel (results are reproducible bit for bit on the CPU).
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ class Neighbourhood:
   lo: wp.vec3i  # first cell of the block
   span: wp.vec3i  # cells along each axis
   count: int  # cells in the block
+  runs: int  # runs of cells along z in the block (`neighbour_run`)
   base: int  # first cell index of the point's world
 
 
@@ -84,6 +85,7 @@ def neighbourhood(grid: Grid, worldid: int, x: wp.vec3, reach: int):
   nb.lo = lo
   nb.span = hi - lo
   nb.count = nb.span[0] * nb.span[1] * nb.span[2]
+  nb.runs = nb.span[0] * nb.span[1]
   nb.base = worldid * grid.ncell
   return nb
 
@@ -96,6 +98,27 @@ def neighbour_cell(grid: Grid, nb: Neighbourhood, q: int):
   b = t % nb.span[1]
   a = t // nb.span[1]
   return nb.base + ((nb.lo[0] + a) * grid.ny + nb.lo[1] + b) * grid.nz + nb.lo[2] + cz
+
+
+@wp.func
+def neighbour_run(grid: Grid, nb: Neighbourhood, q: int, cell_start: wp.array(dtype=int), cell_end: wp.array(dtype=int)):
+  """The sorted entries [start, end) of the q-th run (0 <= q < nb.runs) of the neighbourhood: the
+  cells along z at one (x, y), whose entries follow each other in the sorted order (a cell's index
+  runs fastest along z). A walk over runs visits the entries of a walk over cells in the same order
+  with a third of the loops (reach 1) and no division per cell; its lanes share runs of several
+  cells rather than one cell's few entries. Empty cells hold [0, 0) (`cell_ranges`), so the run
+  spans its non-empty cells."""
+  b = q % nb.span[1]
+  a = q // nb.span[1]
+  first = nb.base + ((nb.lo[0] + a) * grid.ny + nb.lo[1] + b) * grid.nz + nb.lo[2]
+  start = int(2147483647)
+  end = int(0)
+  for cz in range(nb.span[2]):
+    s = cell_start[first + cz]
+    e = cell_end[first + cz]
+    start = wp.min(start, wp.where(e > s, s, 2147483647))
+    end = wp.max(end, e)
+  return wp.vec2i(start, end)
 
 
 @wp.kernel

@@ -8,6 +8,9 @@ each lane takes every lanes-th entry of each cell and the lanes' partial sums ar
 warp shuffles in a fixed order (the nodes' side of the pair forces is still summed by atomic adds,
 in no fixed order, as with one thread). On the CPU a launch runs its threads in turn and lanes is
 1: the walk and its sums are the single thread's, in its order.
+
+The water's own neighbour loops (density and forces) share a particle's walk over its neighbours
+the same way.
 """
 
 from __future__ import annotations
@@ -59,3 +62,12 @@ def lane_sum(v: float, lanes: int) -> float:
 def lane_sum3(v: wp.vec3, lanes: int) -> wp.vec3:
   """lane_sum for a vector."""
   ...
+
+
+@wp.func
+def lane_sum33(m: wp.mat33, lanes: int) -> wp.mat33:
+  """lane_sum for a 3x3 matrix, column by column."""
+  c0 = lane_sum3(wp.vec3(m[0, 0], m[1, 0], m[2, 0]), lanes)
+  c1 = lane_sum3(wp.vec3(m[0, 1], m[1, 1], m[2, 1]), lanes)
+  c2 = lane_sum3(wp.vec3(m[0, 2], m[1, 2], m[2, 2]), lanes)
+  return wp.matrix_from_cols(c0, c1, c2)

@@ -88,6 +88,28 @@ def test_pore_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
 
 
 @cuda
+@pytest.mark.parametrize("lanes", [2, 8, 32])
+def test_water_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
+  """The water's density and force passes with a particle's neighbours shared by lanes: the sums
+  in another order, nothing else: the dam break's first 20 steps (the column falls 17 mm) agree
+  within 1% of the motion."""
+  path = os.path.join(ROOT, "models", "dam_break.xml")
+  one, shared = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
+  one.water_state.lanes = 1
+  shared.water_state.lanes = lanes
+  x0 = one.fluids["water"].positions()
+  for sim in (one, shared):
+    sim.step(20)
+  a, b = one.fluids["water"].positions(), shared.fluids["water"].positions()
+  assert np.isfinite(b).all()
+  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  print(f"moved {moved * 1e3:.3f} mm, apart {apart * 1e3:.5f} mm")
+  assert moved > 1e-2, "the water did not move: the test would compare nothing"
+  assert apart > 0.0, "no difference: the lanes did not share the walks"
+  assert apart <= 0.01 * moved, (moved, apart)
+
+
+@cuda
 @pytest.mark.parametrize("fused", [True, False], ids=["fused", "colours"])
 def test_solve_with_fast_math_follows_the_exact_one_on_the_card(fused):
   """`SpongeModel.fast_math` (approximate division and square root in the tet projections, the

@@ -34,7 +34,7 @@ import numpy as np
 import warp as wp
 
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, enclosed_volume, points_inside
-from ..grid import CellSort, Grid, neighbour_cell, neighbourhood
+from ..grid import CellSort, Grid, neighbour_run, neighbourhood
 from ..lanes import lane_sum, lane_sum3, lanes_for
 from ..loading.config import ConfigError
 from ..sponge.model import NodeModel, SpongeModel, SpongeState
@@ -134,9 +134,9 @@ def pore_density(
   chi = float(0.0)
   solid = float(0.0)
   nb = neighbourhood(grid, worldid, xi, 1)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, nodes.cell_start, nodes.cell_end)
+    for jj in range(run[0] + lane, run[1], lanes):
       nid = nodes.sorted[jj]
       d = wp.length(xi - nodes.x[nid])
       if d < h:
@@ -186,9 +186,9 @@ def node_pressure(
   rho_in = float(0.0)
   cover = wp.max(nodes.coverage[k], COVERAGE_MIN)
   nb = neighbourhood(grid, worldid, xn, 1)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for j in range(cell_start_in[cell], cell_end_in[cell]):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, cell_start_in, cell_end_in)
+    for j in range(run[0], run[1]):
       d = wp.length(x_in[j] - xn)
       if d < h:
         w = cubic_w(d, h)
@@ -241,9 +241,9 @@ def pore_forces(
   ksum = float(0.0)
   psum = float(0.0)
   nb = neighbourhood(grid, worldid, xi, nodes.reach)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, nodes.cell_start, nodes.cell_end)
+    for jj in range(run[0] + lane, run[1], lanes):
       nid = nodes.sorted[jj]
       d = wp.length(xi - nodes.x[nid])
       if d < hsuc:
@@ -257,9 +257,9 @@ def pore_forces(
   if ksum > 0.0:
     pbar = psum / ksum
   a = wp.vec3(0.0)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, nodes.cell_start, nodes.cell_end)
+    for jj in range(run[0] + lane, run[1], lanes):
       nid = nodes.sorted[jj]
       r = xi - nodes.x[nid]
       d = wp.length(r)
@@ -331,9 +331,9 @@ def node_lump(
   lump_p = wp.vec3(0.0)
   lump_p0 = wp.vec3(0.0)
   nb = neighbourhood(grid, worldid, xn, 1)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for j in range(cell_start_in[cell], cell_end_in[cell]):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, cell_start_in, cell_end_in)
+    for j in range(run[0], run[1]):
       d = wp.length(x_in[j] - xn)
       if d < 1.0e-9:
         continue
@@ -449,9 +449,9 @@ def pore_give_back(
     v = v_star[i]
   norm = 1.0 / wp.max(chi_in[i], 0.5)
   nb = neighbourhood(grid, worldid, xi, 1)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for jj in range(nodes.cell_start[cell] + lane, nodes.cell_end[cell], lanes):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, nodes.cell_start, nodes.cell_end)
+    for jj in range(run[0] + lane, run[1], lanes):
       nid = nodes.sorted[jj]
       d = wp.length(xi - nodes.x[nid])
       if d < h:

@@ -118,6 +118,12 @@ def _solve_tet(
   imp1 = wp.vec3(0.0)
   imp2 = wp.vec3(0.0)
   imp3 = wp.vec3(0.0)
+  # No `continue` in this loop: Warp lowers a continue in an unrolled loop by guarding the rest of
+  # the iteration, and every value the guarded part assigns (the four nodes, the impulses, the
+  # multipliers) is then merged with a select: about 40 per projection, a sixth of a colour pass's
+  # instructions on an H100 (benchmarks/ncu_step.py). A degenerate constraint (a collapsed edge,
+  # a zero denominator) takes a zero increment instead; its divisors are replaced by 1 so that its
+  # gradient stays finite and the zero increment leaves every sum as it was.
   for ci in range(NCON):
     f = wp.matrix_from_cols(e1 + (p1 - p0), e2 + (p2 - p0), e3 + (p3 - p0)) @ qinv
     g1 = wp.vec3(0.0)
@@ -125,11 +131,12 @@ def _solve_tet(
     g3 = wp.vec3(0.0)
     c = float(0.0)
     alpha = float(0.0)
+    short = False  # an edge too short to give the constraint a direction
     if ci < 3:  # stretch along rest axis ci
       fi = _col(f, ci)
       li = wp.length(fi)
-      if li < 1.0e-9:
-        continue
+      short = li < 1.0e-9
+      li = wp.where(short, 1.0, li)
       c = li - 1.0
       u = fi / li
       g1 = u * qinv[0, ci]
@@ -148,8 +155,9 @@ def _solve_tet(
       fj = _col(f, j)
       li = wp.length(fi)
       lj = wp.length(fj)
-      if li < 1.0e-9 or lj < 1.0e-9:
-        continue
+      short = wp.min(li, lj) < 1.0e-9
+      li = wp.where(li < 1.0e-9, 1.0, li)
+      lj = wp.where(lj < 1.0e-9, 1.0, lj)
       sij = wp.dot(fi, fj)
       c = sij / (li * lj)
       di = fj / (li * lj) - fi * (sij / (li * li * li * lj))
@@ -178,10 +186,10 @@ def _solve_tet(
     g0 = -(g1 + g2 + g3)
     # XPBD: the multiplier's increment for this constraint
     den = w[0] * wp.dot(g0, g0) + w[1] * wp.dot(g1, g1) + w[2] * wp.dot(g2, g2) + w[3] * wp.dot(g3, g3) + alpha
-    if den < 1.0e-20:
-      continue
     li_ = lv[ci]
-    dl = (-c - alpha * li_) / den
+    dl = (-c - alpha * li_) / wp.where(den < 1.0e-20, 1.0, den)
+    dl = wp.where(short, 0.0, dl)
+    dl = wp.where(den < 1.0e-20, 0.0, dl)
     p0 = p0 + g0 * (w[0] * dl)
     p1 = p1 + g1 * (w[1] * dl)
     p2 = p2 + g2 * (w[2] * dl)

@@ -21,6 +21,7 @@ import warp as wp
 
 from .. import geometry
 from ..grid import CellSort, Grid, make_grid
+from ..lanes import lanes_for
 from ..loading.blocks import fluid_lattice
 from ..loading.config import ConfigError
 from .sph import wall_table
@@ -254,6 +255,7 @@ class FluidState:
   colour-field normal, acc_ext (m/s^2, the couplings' acceleration of the particles, 0 without
   them), v_star (m/s, the velocity after the forces), the XSPH smoothing vsmooth (m/s) and near
   (uint32, the colliders within the kernel's reach, one bit each, from the density pass).
+  lanes: threads per particle in the density and force passes (`mjsponge.lanes`; 1 on the CPU).
   """
 
   def __init__(self, model: FluidModel, nworld: int, device):
@@ -273,6 +275,7 @@ class FluidState:
     self.near = wp.zeros(N, dtype=wp.uint32, device=device)
     self.acc_ext, self.v_star, self.vsmooth = z3(), z3(), z3()
     self.cells = CellSort(model.grid, nworld, model.n, device)
+    self.lanes = lanes_for(wp.get_device(device), N)  # threads per particle in the density and force walks
     self.x0 = wp.array(model.x0.astype(np.float32), dtype=wp.vec3, device=device)  # (n,) reset target
     # x and v in original particle order: what the views show and write; the step reads them at
     # its start and writes them at its end

@@ -15,7 +15,8 @@ from __future__ import annotations
 import warp as wp
 
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, collider_point_velocity, collider_sdf
-from ..grid import Grid, neighbour_cell, neighbourhood
+from ..grid import Grid, neighbour_run, neighbourhood
+from ..lanes import lane_sum, lane_sum3, lane_sum33
 from ..types import Health
 from .model import FluidMaterial, FluidModel, FluidParams, FluidState, WallTables
 from .sph import cohesion_c, cubic_dw, cubic_w, table_lookup
@@ -105,6 +106,7 @@ def density_pressure(
   walls: WallTables,
   colliders: Colliders,
   ncollider: int,
+  lanes: int,  # threads per particle (`mjsponge.lanes`)
   # State in:
   poses: ColliderPoses,
   x_in: wp.array(dtype=wp.vec3),
@@ -116,7 +118,9 @@ def density_pressure(
   normal_out: wp.array(dtype=wp.vec3),
   near_out: wp.array(dtype=wp.uint32),
 ):
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   mat = material[worldid % material.shape[0]]
   i = worldid * params.n + k
   xi = x_in[i]
@@ -124,15 +128,19 @@ def density_pressure(
   rho = float(0.0)
   nrm = wp.vec3(0.0)
   nb = neighbourhood(grid, worldid, xi, 1)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for j in range(cell_start_in[cell], cell_end_in[cell]):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, cell_start_in, cell_end_in)
+    for j in range(run[0] + lane, run[1], lanes):
       r = xi - x_in[j]
       d = wp.length(r)
       if d < h:
         rho += cubic_w(d, h)
         if d > 1.0e-9:
           nrm += r * (cubic_dw(d, h) / d)
+  rho = lane_sum(rho, lanes)
+  nrm = lane_sum3(nrm, lanes)
+  if lane != 0:
+    return
   rho *= mat.mass
   # this sweep over the colliders finds those within reach; the later sweeps of this substep at
   # the same position and poses (three in `fluid_forces`) test only them
@@ -152,6 +160,7 @@ def fluid_forces(
   colliders: Colliders,
   ncollider: int,
   dt: float,
+  lanes: int,  # threads per particle (`mjsponge.lanes`)
   # State in:
   poses_now: ColliderPoses,
   x_in: wp.array(dtype=wp.vec3),
@@ -170,7 +179,9 @@ def fluid_forces(
 ):
   """Velocities after gravity, the other particles, the walls and the couplings' acceleration
   (acc_ext), with the walls' friction last."""
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   mat = material[worldid % material.shape[0]]
   i = worldid * params.n + k
   xi = x_in[i]
@@ -183,16 +194,17 @@ def fluid_forces(
   eps = 0.01 * hs * hs
   m = mat.mass
   pri = pi / (rhoi * rhoi)
-  acc = params.gravity
+  # gravity in the first lane's sum, so that one thread (the CPU's) adds up in the order it always did
+  acc = wp.where(lane == 0, params.gravity, wp.vec3(0.0))
   vsmooth = wp.vec3(0.0)
   # pressure gradient with the first-order (Bonet-Lok) correction, so that it is right next to
   # walls too, where half of the neighbours are missing
   gp = wp.vec3(0.0)
   moment = wp.mat33(0.0)
   nb = neighbourhood(grid, worldid, xi, 1)
-  for q in range(nb.count):
-    cell = neighbour_cell(grid, nb, q)
-    for j in range(cell_start_in[cell], cell_end_in[cell]):
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, cell_start_in, cell_end_in)
+    for j in range(run[0] + lane, run[1], lanes):
       if j == i:
         continue
       r = xi - x_in[j]
@@ -221,6 +233,12 @@ def fluid_forces(
         acc += st * kij
       if mat.xsph > 0.0:
         vsmooth += (v_in[j] - vi) * (2.0 * m / (rhoi + rhoj) * cubic_w(d, h))
+  acc = lane_sum3(acc, lanes)
+  vsmooth = lane_sum3(vsmooth, lanes)
+  gp = lane_sum3(gp, lanes)
+  moment = lane_sum33(moment, lanes)
+  if lane != 0:  # the walls and the writes: the particle's first lane
+    return
   grad_p = wp.vec3(0.0)
   if wp.abs(wp.determinant(moment)) > 0.05:
     grad_p = wp.inverse(moment) @ gp
@@ -392,8 +410,8 @@ def bin(model: FluidModel, state: FluidState):
 def densities(model: FluidModel, state: FluidState, cs: ColliderSet, poses: ColliderPoses):
   c = state.cells
   wp.launch(
-    density_pressure, dim=(state.nworld, model.n),
-    inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, poses,
+    density_pressure, dim=(state.nworld, model.n * state.lanes),
+    inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, state.lanes, poses,
             state.x_sorted, c.cell_start, c.cell_end],
     outputs=[state.rho, state.p, state.normal, state.near], device=state.x.device,
   )
@@ -402,8 +420,8 @@ def densities(model: FluidModel, state: FluidState, cs: ColliderSet, poses: Coll
 def forces(model: FluidModel, state: FluidState, cs: ColliderSet, poses: ColliderPoses, dt: float, body_impulse):
   c = state.cells
   wp.launch(
-    fluid_forces, dim=(state.nworld, model.n),
-    inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, dt, poses,
+    fluid_forces, dim=(state.nworld, model.n * state.lanes),
+    inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, dt, state.lanes, poses,
             state.x_sorted, state.v_sorted, state.rho, state.p, state.normal, state.near, state.acc_ext, c.cell_start,
             c.cell_end],
     outputs=[state.v_star, state.vsmooth, body_impulse], device=state.x.device,
