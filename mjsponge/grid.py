@@ -107,7 +107,7 @@ def neighbour_run(grid: Grid, nb: Neighbourhood, q: int, cell_start: wp.array(dt
   runs fastest along z). A walk over runs visits the entries of a walk over cells in the same order
   with a third of the loops (reach 1) and no division per cell; its lanes share runs of several
   cells rather than one cell's few entries. Empty cells hold [0, 0) (`cell_ranges`), so the run
-  spans its non-empty cells."""
+  spans its non-empty cells; an empty run is [0, 0)."""
   b = q % nb.span[1]
   a = q // nb.span[1]
   first = nb.base + ((nb.lo[0] + a) * grid.ny + nb.lo[1] + b) * grid.nz + nb.lo[2]
@@ -118,7 +118,8 @@ def neighbour_run(grid: Grid, nb: Neighbourhood, q: int, cell_start: wp.array(dt
     e = cell_end[first + cz]
     start = wp.min(start, wp.where(e > s, s, 2147483647))
     end = wp.max(end, e)
-  return wp.vec2i(start, end)
+  # an empty run gives [0, 0): its start must stay small, as lanes begin at start + lane
+  return wp.vec2i(wp.min(start, end), end)
 
 
 @wp.kernel
