@@ -62,50 +62,95 @@ def _pin_reaction(
     add_body_impulse(colliders, poses, worldid, cid, xk, impulse, body_impulse)
 
 
+@wp.struct
+class TetStart:
+  """What a tet's projections read that stays fixed through a solve: its nodes, their inverse
+  masses and start positions, its rest shape and compliances. `_sweeps` loads the next colour's
+  before the barrier that ends the current one, so that after it a tet waits on one memory round
+  trip (its displacements) instead of two (its node indices, then its nodes)."""
+
+  loc: wp.vec4i  # the nodes within their world
+  ids: wp.vec4i  # the nodes in inv_mass, xp and d (loc + base)
+  w: wp.vec4  # inverse masses
+  x0: wp.vec3  # node 0 at the substep's start
+  e1: wp.vec3  # the edges from node 0 at the substep's start
+  e2: wp.vec3
+  e3: wp.vec3
+  qinv: wp.mat33
+  a_stretch: float  # compliances alpha = 1 / (k V0 dt^2)
+  a_shear: float
+  a_volume: float
+
+
 @wp.func
-def _solve_tet(
+def _tet_start(
   tets: TetModel,
-  nodes: NodeModel,
-  colliders: Colliders,
   base: int,
   t: int,
   dt: float,
   worldid: int,
-  poses: ColliderPoses,
   inv_mass: wp.array(dtype=float),
+  xp: wp.array(dtype=wp.vec3),
+):
+  """Tet t's `TetStart` in world `worldid`."""
+  s = TetStart()
+  loc = tets.nodes[t]
+  s.loc = loc
+  ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)
+  s.ids = ids
+  s.w = wp.vec4(inv_mass[ids[0]], inv_mass[ids[1]], inv_mass[ids[2]], inv_mass[ids[3]])
+  # the edges at the substep's start (exact differences of nearby floats) plus the displacements'
+  x0 = xp[ids[0]]
+  s.x0 = x0
+  s.e1 = xp[ids[1]] - x0
+  s.e2 = xp[ids[2]] - x0
+  s.e3 = xp[ids[3]] - x0
+  s.qinv = tets.qinv[t]
+  # the compliances, once per tet rather than per projection
+  mw = worldid % tets.k_stretch.shape[0]
+  v0 = tets.volume[t]
+  dt2 = dt * dt
+  s.a_stretch = 1.0 / (tets.k_stretch[mw, t] * v0 * dt2)
+  s.a_shear = 1.0 / (tets.k_shear[mw, t] * v0 * dt2)
+  s.a_volume = 1.0 / (tets.k_volume[mw, t] * v0 * dt2)
+  return s
+
+
+@wp.func
+def _project_tet(
+  s: TetStart,
+  nodes: NodeModel,
+  colliders: Colliders,
+  t: int,
+  dt: float,
+  worldid: int,
+  poses: ColliderPoses,
   xp: wp.array(dtype=wp.vec3),
   d: wp.array(dtype=wp.vec3),
   lam: wp.array2d(dtype=float),
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
-  fresh: bool,  # the solve's first sweep: the multipliers start at zero (not read, as `lam` is not cleared)
+  fresh: bool,
 ):
-  """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d.
-  inv_mass, xp and d hold the nodes of every world (base: this world's first node) or views of
-  this world's alone (base 0: `solve_shared`'s copies in shared memory).
+  """The projections of `_solve_tet` from the tet's `TetStart`.
 
   The four nodes stay in registers across the seven projections and are read and written once:
   the projections depend on each other, so a global round trip per projection made a colour
   pass wait on seven memory latencies (measured: 9 us per pass on an H200)."""
-  loc = tets.nodes[t]
-  ids = wp.vec4i(loc[0] + base, loc[1] + base, loc[2] + base, loc[3] + base)
-  w = wp.vec4(inv_mass[ids[0]], inv_mass[ids[1]], inv_mass[ids[2]], inv_mass[ids[3]])
-  # the edges at the substep's start (exact differences of nearby floats) plus the displacements'
-  x0 = xp[ids[0]]
-  e1 = xp[ids[1]] - x0
-  e2 = xp[ids[2]] - x0
-  e3 = xp[ids[3]] - x0
+  loc = s.loc
+  ids = s.ids
+  w = s.w
+  x0 = s.x0
+  e1 = s.e1
+  e2 = s.e2
+  e3 = s.e3
   p0 = d[ids[0]]
   p1 = d[ids[1]]
   p2 = d[ids[2]]
   p3 = d[ids[3]]
-  qinv = tets.qinv[t]
-  # the compliances alpha = 1 / (k V0 dt^2), once per tet rather than per projection
-  mw = worldid % tets.k_stretch.shape[0]
-  v0 = tets.volume[t]
-  dt2 = dt * dt
-  a_stretch = 1.0 / (tets.k_stretch[mw, t] * v0 * dt2)
-  a_shear = 1.0 / (tets.k_shear[mw, t] * v0 * dt2)
-  a_volume = 1.0 / (tets.k_volume[mw, t] * v0 * dt2)
+  qinv = s.qinv
+  a_stretch = s.a_stretch
+  a_shear = s.a_shear
+  a_volume = s.a_volume
   lbase = t * NCON
   # the multipliers too, loaded together up front: read inside the projections, each would wait
   # on its own memory round trip
@@ -213,6 +258,30 @@ def _solve_tet(
     _pin_reaction(nodes, poses, colliders, worldid, loc[2], xp[ids[2]] + p2, imp2, body_impulse)
   if w[3] == 0.0:
     _pin_reaction(nodes, poses, colliders, worldid, loc[3], xp[ids[3]] + p3, imp3, body_impulse)
+
+
+@wp.func
+def _solve_tet(
+  tets: TetModel,
+  nodes: NodeModel,
+  colliders: Colliders,
+  base: int,
+  t: int,
+  dt: float,
+  worldid: int,
+  poses: ColliderPoses,
+  inv_mass: wp.array(dtype=float),
+  xp: wp.array(dtype=wp.vec3),
+  d: wp.array(dtype=wp.vec3),
+  lam: wp.array2d(dtype=float),
+  body_impulse: wp.array2d(dtype=wp.spatial_vector),
+  fresh: bool,  # the solve's first sweep: the multipliers start at zero (not read, as `lam` is not cleared)
+):
+  """The 7 constraints of tet t in world `worldid`, projected in turn (XPBD), on x = xp + d.
+  inv_mass, xp and d hold the nodes of every world (base: this world's first node) or views of
+  this world's alone (base 0: `solve_shared`'s copies in shared memory)."""
+  _project_tet(_tet_start(tets, base, t, dt, worldid, inv_mass, xp), nodes, colliders, t, dt, worldid, poses, xp, d, lam,
+               body_impulse, fresh)
 
 
 def _solve_color(
@@ -491,10 +560,25 @@ def _sweeps(
   turn, with a block barrier between them. The same arithmetic as the colour launches of `solve`,
   in the same order for each tet and node (but with `SpongeModel.fast_math` the fused launch's
   contacts and pushes are compiled with fast math too, the colour launches' are not)."""
+  # A lane's first tet of each colour is loaded while the colour before is being solved
+  # (`TetStart`: nothing in it changes within the solve); after the barrier only its
+  # displacements are read. A tet index past its colour (a lane with no tet there) is replaced by
+  # a valid one and its load goes unused.
+  last = tets.nodes.shape[0] - 1
+  t_next = color_start[0] + lane
+  nxt = _tet_start(tets, base, wp.min(t_next, last), dt, worldid, inv_mass, x_prev)
   for _it in range(iterations):
     for c in range(NCOLOR_K):
-      t = color_start[c] + lane
-      while t < color_start[c + 1]:
+      cur = nxt
+      t = t_next
+      t_next = color_start[(c + 1) % NCOLOR_K] + lane
+      nxt = _tet_start(tets, base, wp.min(t_next, last), dt, worldid, inv_mass, x_prev)
+      end = color_start[c + 1]
+      if t < end:
+        _project_tet(cur, nodes, colliders, t, dt, worldid, poses, x_prev, dx, lam, body_impulse, _it == 0)
+      # further tets of a colour larger than the block (on the CPU, one lane: every tet after the first)
+      t += nlane
+      while t < end:
         _solve_tet(tets, nodes, colliders, base, t, dt, worldid, poses, inv_mass, x_prev, dx, lam, body_impulse, _it == 0)
         t += nlane
       _block_sync()
