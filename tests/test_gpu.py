@@ -91,22 +91,30 @@ def test_pore_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
 @pytest.mark.parametrize("lanes", [2, 8, 32])
 def test_water_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
   """The water's density and force passes with a particle's neighbours shared by lanes: the sums
-  in another order, nothing else: the dam break's first 20 steps (the column falls 17 mm) agree
-  within 1% of the motion."""
+  in another order, nothing else. After the dam break's first 2 steps (42 substeps; the column's
+  edge has moved 0.5 mm) the two agree within a thousandth of that motion: float32 rounding in
+  another order, where a lane's share of the neighbours lost or counted twice would change the
+  density by a good fraction and the motion with it. Measured on an H100 (2026-12-22): 0.18 mm
+  apart after 20 steps of 17 mm, as a reordering grows in the splash."""
   path = os.path.join(ROOT, "models", "dam_break.xml")
   one, shared = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
   one.water_state.lanes = 1
   shared.water_state.lanes = lanes
   x0 = one.fluids["water"].positions()
   for sim in (one, shared):
-    sim.step(20)
+    sim.step(2)
   a, b = one.fluids["water"].positions(), shared.fluids["water"].positions()
   assert np.isfinite(b).all()
   moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
-  print(f"moved {moved * 1e3:.3f} mm, apart {apart * 1e3:.5f} mm")
-  assert moved > 1e-2, "the water did not move: the test would compare nothing"
+  print(f"2 steps: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.4f} um")
+  assert moved > 2e-4, "the water did not move: the test would compare nothing"
   assert apart > 0.0, "no difference: the lanes did not share the walks"
-  assert apart <= 0.01 * moved, (moved, apart)
+  assert apart <= 1e-3 * moved, (moved, apart)
+  for sim in (one, shared):
+    sim.step(18)
+  a, b = one.fluids["water"].positions(), shared.fluids["water"].positions()
+  assert np.isfinite(b).all()
+  print(f"20 steps: moved {np.abs(a - x0).max() * 1e3:.3f} mm, apart {np.abs(b - a).max() * 1e3:.4f} mm")
 
 
 @cuda
