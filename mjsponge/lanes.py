@@ -4,7 +4,7 @@ A water particle near a fine sponge has hundreds of nodes within its kernel (the
 particle of 1 cm water walks all 993 nodes of its sponge), and one thread walking them in turn
 waits on a memory load per node. The pore kernels therefore give each particle `lanes` threads
 (a power of two up to 32, consecutive thread indices, so the group lies within one CUDA warp):
-each lane takes every lanes-th entry of each cell and the lanes' partial sums are combined by
+each lane takes every lanes-th entry of each run of cells (`grid.neighbour_run`) and the lanes' partial sums are combined by
 warp shuffles in a fixed order (the nodes' side of the pair forces is still summed by atomic adds,
 in no fixed order, as with one thread). On the CPU a launch runs its threads in turn and lanes is
 1: the walk and its sums are the single thread's, in its order.

@@ -110,6 +110,7 @@ def test_water_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
   assert moved > 2e-4, "the water did not move: the test would compare nothing"
   assert apart > 0.0, "no difference: the lanes did not share the walks"
   assert apart <= 1e-3 * moved, (moved, apart)
+  # later the splash grows any reordering; 18 more steps show by how much (printed, not bounded)
   for sim in (one, shared):
     sim.step(18)
   a, b = one.fluids["water"].positions(), shared.fluids["water"].positions()
