@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
-# Packs what the GPU machine lacks into two carries of the device tool instead of three: warp-lang
-# unpacked and xz-compressed (the wheel's zip deflate leaves warp.so at ~100 MB; xz gets it smaller),
-# the other wheels staged by ../shared/device/wheels.sh, and a Warp kernel cache built here by
-# benchmarks/aot_cache.py (CPU objects and sm_90 CUBINs), so the card compiles almost nothing.
+# Packs what the GPU machine lacks into three carries of the device tool: warp-lang unpacked and
+# xz-compressed (the wheel's zip deflate leaves warp.so at ~100 MB; xz gets it smaller) in a and b,
+# the other wheels staged by ../shared/device/wheels.sh in b, and a Warp kernel cache built here by
+# benchmarks/aot_cache.py (CPU objects and sm_90 CUBINs) in c, so the card compiles almost nothing.
+# c is small, so the call that runs the benchmarks carries it with the plugin and a baseline.
 #
 #   bash ../shared/device/wheels.sh gymnasium farama-notifications   # once: .devwheels/
 #   WARP_CACHE_PATH=/tmp/gpucache python benchmarks/aot_cache.py     # after kernel changes
-#   bash benchmarks/device_pack.sh /tmp/gpucache                     # .devpack/a, .devpack/b
+#   bash benchmarks/device_pack.sh /tmp/gpucache                     # .devpack/a, b and c
 # Then, back to back on the device (the machine stays warm ~30 s between calls):
 #   carry [".devpack/a"]  command: bash .devpack/a/stage.sh
-#   carry [".devpack/b", "mjsponge_plugin/libmjsponge_plugin.so"]
-#         command: source .devpack/b/stage.sh && OUT=$OUT bash benchmarks/gpu.sh tests sponge render
+#   carry [".devpack/b"]  command: bash .devpack/b/stage.sh
+#   carry [".devpack/c", "mjsponge_plugin/libmjsponge_plugin.so"]
+#         command: source .devpack/c/stage.sh && OUT=$OUT bash benchmarks/gpu.sh tests sponge render
+# (Two parts, as until 2026-12-22, left 66 KB under the limit with the tree as it grew, and a call
+# was refused.)
 # stage.sh leaves PYTHONPATH=/tmp/site:$PWD and WARP_CACHE_PATH=/tmp/wpcache set when sourced.
 set -euo pipefail
 cache=${1:?usage: device_pack.sh KERNEL_CACHE_DIR [WARP_TAR_XZ]}
@@ -28,26 +32,24 @@ else
 fi
 (cd "$cache" && find . -type f \( -name "*.meta" -o -name "*.o" -o -name "*.cubin" -o -path "*/lto/*" \) \
   | tar -cf - -T - | xz -9 -T0) > "$work/kernels.tar.xz"
-rm -rf .devpack; mkdir -p .devpack/a .devpack/b
+rm -rf .devpack; mkdir -p .devpack/a .devpack/b .devpack/c
 split -b 60000000 -d -a 1 "$work/warp.tar.xz" "$work/warp.tar.xz."
 [ ! -e "$work/warp.tar.xz.2" ] || { echo "warp does not fit two carries" >&2; exit 1; }
 mv "$work/warp.tar.xz.0" .devpack/a/
-mv "$work/warp.tar.xz.1" "$work/kernels.tar.xz" .devpack/b/
+mv "$work/warp.tar.xz.1" .devpack/b/
+mv "$work/kernels.tar.xz" .devpack/c/
 # MuJoCo Studio, GLFW and PyOpenGL serve MuJoCo's own viewer and OpenGL renderer, which the GPU run
 # does not use; leaving them out makes room for warp's second part.
 # pytest, pluggy, iniconfig, typing-extensions and cloudpickle are in the card's image already.
-# mujoco-warp goes with warp's first part so that each call stays under the device tool's 64 MiB
-# with the tracked tree (3.6 MB) beside it.
 for f in .devwheels/p3/*.whl; do
   case $(basename "$f") in
     warp_lang*|mujoco_studio*|glfw*|pyopengl*|pytest*|pluggy*|iniconfig*|typing_extensions*|cloudpickle*) ;;
-    mujoco_warp*) cp "$f" .devpack/a/ ;;
     *) cp "$f" .devpack/b/ ;;
   esac
 done
-for p in a b; do
+for p in a b c; do
   cat > ".devpack/$p/stage.sh" <<'STAGE'
-# Copies this part to /tmp/devpack; once both are there, installs into /tmp/site and unpacks the
+# Copies this part to /tmp/devpack; once all three are there, installs into /tmp/site and unpacks the
 # kernel cache into /tmp/wpcache. Source it to keep PYTHONPATH and WARP_CACHE_PATH.
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 mkdir -p /tmp/devpack && cp "$here"/* /tmp/devpack/
@@ -56,7 +58,7 @@ untar='import sys, tarfile
 src = sys.argv[1]
 tf = tarfile.open(fileobj=sys.stdin.buffer, mode="r|xz") if src == "-" else tarfile.open(src)
 tf.extractall(sys.argv[2], **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))'
-if [ -e /tmp/devpack/warp.tar.xz.0 ] && [ -e /tmp/devpack/warp.tar.xz.1 ] && [ ! -e /tmp/site/.done ]; then
+if [ -e /tmp/devpack/warp.tar.xz.0 ] && [ -e /tmp/devpack/warp.tar.xz.1 ] && [ -e /tmp/devpack/kernels.tar.xz ] && [ ! -e /tmp/site/.done ]; then
   if (
     set -e
     mkdir -p /tmp/site /tmp/wpcache
@@ -73,17 +75,17 @@ if [ -e /tmp/site/.done ]; then
   export PYTHONPATH=/tmp/site:$PWD WARP_CACHE_PATH=/tmp/wpcache
   echo "staged: PYTHONPATH=$PYTHONPATH WARP_CACHE_PATH=$WARP_CACHE_PATH"
 else
-  echo "part $(basename "$here") copied; not installed (both parts needed, or staging failed)"
+  echo "part $(basename "$here") copied; not installed (all three parts needed, or staging failed)"
 fi
 STAGE
 done
-du -sb .devpack/a .devpack/b
-# each call carries one part beside the tracked tree (and, with b, the plugin's .so): all of it
+du -sb .devpack/a .devpack/b .devpack/c
+# each call carries one part beside the tracked tree (and, with c, the plugin's .so): all of it
 # must stay within the device tool's 64 MiB
 tree=$(git ls-files -z | xargs -0 du -cb 2>/dev/null | tail -1 | cut -f1)
 so=$(du -cb mjsponge_plugin/*.so 2>/dev/null | tail -1 | cut -f1)
-for p in a b; do
-  extra=0; [ $p = b ] && extra=${so:-0}
+for p in a b c; do
+  extra=0; [ $p = c ] && extra=${so:-0}
   total=$(( $(du -sb .devpack/$p | cut -f1) + tree + extra ))
   if [ $total -gt $((64 * 1024 * 1024)) ]; then
     echo "part $p with the tree is $total bytes, over the device tool's 64 MiB" >&2; exit 1

@@ -140,3 +140,37 @@ def test_solve_with_fast_math_follows_the_exact_one_on_the_card(fused):
   print(f"moved {moved * 1e3:.3f} mm, apart {apart * 1e3:.5f} mm")
   assert apart > 0.0, "no difference: the fast kernels did not run"
   assert apart <= 0.01 * moved, (moved, apart)
+
+
+@cuda
+def test_water_with_fast_math_follows_the_exact_one_on_the_card():
+  """`FluidModel.fast_math` (the water's and the pores' pair walks with approximate division and
+  square root, the default on CUDA). The dam break's first 2 steps (the column's edge moves 0.5
+  mm): fast and exact within a thousandth of the motion, the bound of the lanes' reordering
+  above, which a wrong pair term (a lost or doubled share of a neighbour) would exceed many times.
+  Then the wet sponge under the ball (the five pore walks), 20 steps: within 1e-4 m, as the pore
+  lanes' test."""
+  one, fast = (mjsponge.load(os.path.join(ROOT, "models", "dam_break.xml"), nworld=2, device="cuda") for _ in range(2))
+  one.water_model.fast_math = False
+  assert fast.water_model.fast_math
+  x0 = one.fluids["water"].positions()
+  for sim in (one, fast):
+    sim.step(2)
+  a, b = one.fluids["water"].positions(), fast.fluids["water"].positions()
+  assert np.isfinite(b).all()
+  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  print(f"dam break, 2 steps: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.4f} um")
+  assert moved > 2e-4, "the water did not move: the test would compare nothing"
+  assert apart > 0.0, "no difference: the fast kernels did not run"
+  assert apart <= 1e-3 * moved, (moved, apart)
+  path = os.path.join(ROOT, "models", "ball_on_wet_sponge.xml")
+  one, fast = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
+  one.water_model.fast_math = False
+  for sim in (one, fast):
+    sim.step(20)
+  for kind in ("fluids", "sponges"):
+    for name, view in getattr(one, kind).items():
+      a, b = view.positions(), getattr(fast, kind)[name].positions()
+      assert np.isfinite(b).all()
+      print(f"wet sponge, 20 steps, {name}: apart {np.abs(b - a).max() * 1e6:.3f} um")
+      np.testing.assert_allclose(b, a, atol=1e-4, err_msg=name)

@@ -33,6 +33,7 @@ import math
 import numpy as np
 import warp as wp
 
+from .. import fastmath
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, enclosed_volume, points_inside
 from ..grid import CellSort, Grid, neighbour_run, neighbourhood
 from ..lanes import lane_sum, lane_sum3, lanes_for
@@ -467,6 +468,11 @@ def pore_give_back(
 FREE_SAMPLES = 1 << 16  # the free fraction's standard error is under 0.2% of the shape
 
 
+# the walks with fast math on CUDA (`FluidModel.fast_math`)
+for _k in (pore_density, node_pressure, pore_forces, node_lump, pore_give_back):
+  fastmath.variant(_k)
+
+
 def pore_water(surface_verts: np.ndarray, tris: np.ndarray, porosity: float, saturation: float, spacing: float, device,
                clearance=None):
   """Particles (m, world frame) that fill a sponge's pores to `saturation` at rest.
@@ -677,14 +683,14 @@ class PoreCoupling:
   def node_pressures(self, fm: FluidModel, fs: FluidState, ss: SpongeState):
     c = fs.cells
     wp.launch(
-      node_pressure, dim=(self.nworld, self.nodes.nnode),
+      fastmath.choose(node_pressure, fm.fast_math, self.device), dim=(self.nworld, self.nodes.nnode),
       inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, fs.x_sorted, self.chi, c.cell_start, c.cell_end],
       outputs=[ss.saturation], device=self.device,
     )
 
   def densities(self, fm: FluidModel, fs: FluidState, ss: SpongeState):
     wp.launch(
-      pore_density, dim=(self.nworld, fm.n * self.lanes),
+      fastmath.choose(pore_density, fm.fast_math, self.device), dim=(self.nworld, fm.n * self.lanes),
       inputs=[fm.params, fm.material, fm.grid, self.nodes, self.lanes, fs.x_sorted, fs.rho],
       outputs=[fs.p, self.chi], device=self.device,
     )
@@ -692,7 +698,7 @@ class PoreCoupling:
 
   def forces(self, fm: FluidModel, fs: FluidState):
     wp.launch(
-      pore_forces, dim=(self.nworld, fm.n * self.lanes),
+      fastmath.choose(pore_forces, fm.fast_math, self.device), dim=(self.nworld, fm.n * self.lanes),
       inputs=[fm.params, fm.material, fm.grid, self.nodes, self.lanes, fs.x_sorted, fs.rho, fs.p, self.chi],
       outputs=[fs.acc_ext, self.nodes.force],
       device=self.device,
@@ -702,7 +708,7 @@ class PoreCoupling:
            poses: ColliderPoses, dt: float, ncycle: int, body_impulse):
     c = fs.cells
     wp.launch(
-      node_lump, dim=(self.nworld, sm.nnode),
+      fastmath.choose(node_lump, fm.fast_math, self.device), dim=(self.nworld, sm.nnode),
       inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, dt, ncycle, dt / ncycle,
               poses, fs.x_sorted, fs.v_sorted, fs.v_star, self.chi, c.cell_start, c.cell_end],
       outputs=[ss.v, ss.inv_mass, self.lump_v, self.lump_step, self.drag_mass, body_impulse], device=self.device,
@@ -723,7 +729,7 @@ class PoreCoupling:
                 poses_next: ColliderPoses, h: float, body_impulse):
     self.drag(sm, ss, cs, poses_next, h, body_impulse, last=True)
     wp.launch(
-      pore_give_back, dim=(self.nworld, fm.n * self.lanes),
+      fastmath.choose(pore_give_back, fm.fast_math, self.device), dim=(self.nworld, fm.n * self.lanes),
       inputs=[fm.params, fm.grid, self.nodes, self.lanes, fs.x_sorted, self.chi, fs.v_star], device=self.device,
     )
 

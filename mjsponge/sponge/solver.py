@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .. import fastmath
 from ..geometry import (
   GEOM_ELLIPSOID, GEOM_MESH, ColliderPoses, Colliders, ColliderSet, add_body_impulse, collider_point_velocity, collider_sdf,
   geom_sdf_local,
@@ -80,6 +81,10 @@ class TetStart:
   a_stretch: float  # compliances alpha = 1 / (k V0 dt^2)
   a_shear: float
   a_volume: float
+  # the stretch projections' XPBD denominators, sum_k w_k |dC/dx_k|^2 + alpha, per rest axis: the
+  # gradients are the unit stretch direction times the rest shape's qinv entries, so the sum
+  # is fixed through the solve and computed here, before the barrier, off the projections' chain
+  den_stretch: wp.vec3
 
 
 @wp.func
@@ -113,7 +118,176 @@ def _tet_start(
   s.a_stretch = 1.0 / (tets.k_stretch[mw, t] * v0 * dt2)
   s.a_shear = 1.0 / (tets.k_shear[mw, t] * v0 * dt2)
   s.a_volume = 1.0 / (tets.k_volume[mw, t] * v0 * dt2)
+  q = s.qinv
+  w = s.w
+  ds = wp.vec3(0.0)
+  for ci in range(3):
+    qs = q[0, ci] + q[1, ci] + q[2, ci]  # node 0's share: its gradient is minus the others' sum
+    ds[ci] = w[0] * qs * qs + w[1] * q[0, ci] * q[0, ci] + w[2] * q[1, ci] * q[1, ci] + w[3] * q[2, ci] * q[2, ci] + s.a_stretch
+  s.den_stretch = ds
   return s
+
+
+def _projection(pinned: bool):
+  """The projections of a tet from its `TetStart`, for tets with a pinned node (pinned: the
+  constraints' impulses on those nodes go to their bodies) or without (the impulses cost 12
+  multiply-adds and a division per projection, an eighth of a free tet's instructions)."""
+
+  def project(
+    s: TetStart,
+    nodes: NodeModel,
+    colliders: Colliders,
+    t: int,
+    dt: float,
+    worldid: int,
+    poses: ColliderPoses,
+    xp: wp.array(dtype=wp.vec3),
+    d: wp.array(dtype=wp.vec3),
+    lam: wp.array2d(dtype=float),
+    body_impulse: wp.array2d(dtype=wp.spatial_vector),
+    fresh: bool,
+  ):
+    """The projections of `_solve_tet` from the tet's `TetStart`.
+
+    The four nodes stay in registers across the seven projections and are read and written once:
+    the projections depend on each other, so a global round trip per projection made a colour
+    pass wait on seven memory latencies (measured: 9 us per pass on an H200)."""
+    loc = s.loc
+    ids = s.ids
+    w = s.w
+    x0 = s.x0
+    e1 = s.e1
+    e2 = s.e2
+    e3 = s.e3
+    p0 = d[ids[0]]
+    p1 = d[ids[1]]
+    p2 = d[ids[2]]
+    p3 = d[ids[3]]
+    qinv = s.qinv
+    a_stretch = s.a_stretch
+    a_shear = s.a_shear
+    a_volume = s.a_volume
+    den_stretch = s.den_stretch
+    lbase = t * NCON
+    # the multipliers too, loaded together up front: read inside the projections, each would wait
+    # on its own memory round trip
+    lv = LamVec()
+    if not fresh:
+      lv = LamVec(lam[worldid, lbase], lam[worldid, lbase + 1], lam[worldid, lbase + 2], lam[worldid, lbase + 3],
+                  lam[worldid, lbase + 4], lam[worldid, lbase + 5], lam[worldid, lbase + 6])
+    # per-node impulses from the constraints, handed to the body where a node is pinned
+    imp0 = wp.vec3(0.0)
+    imp1 = wp.vec3(0.0)
+    imp2 = wp.vec3(0.0)
+    imp3 = wp.vec3(0.0)
+    # No `continue` in this loop: Warp lowers a continue in an unrolled loop by guarding the rest of
+    # the iteration, and every value the guarded part assigns (the four nodes, the impulses, the
+    # multipliers) is then merged with a select: about 40 per projection, a sixth of a colour pass's
+    # instructions on an H100 (benchmarks/ncu_step.py). A degenerate constraint (a collapsed edge,
+    # a zero denominator) takes a zero increment instead; its divisors are replaced by 1 so that its
+    # gradient stays finite and the zero increment leaves every sum as it was.
+    for ci in range(NCON):
+      f = wp.matrix_from_cols(e1 + (p1 - p0), e2 + (p2 - p0), e3 + (p3 - p0)) @ qinv
+      g1 = wp.vec3(0.0)
+      g2 = wp.vec3(0.0)
+      g3 = wp.vec3(0.0)
+      c = float(0.0)
+      alpha = float(0.0)
+      short = False  # an edge too short to give the constraint a direction
+      if ci < 3:  # stretch along rest axis ci
+        fi = _col(f, ci)
+        li = wp.length(fi)
+        short = li < 1.0e-9
+        li = wp.where(short, 1.0, li)
+        c = li - 1.0
+        u = fi / li
+        g1 = u * qinv[0, ci]
+        g2 = u * qinv[1, ci]
+        g3 = u * qinv[2, ci]
+        alpha = a_stretch
+      elif ci < 6:  # shear between rest axes i < j
+        i = 0
+        j = 1
+        if ci == 4:
+          j = 2
+        if ci == 5:
+          i = 1
+          j = 2
+        fi = _col(f, i)
+        fj = _col(f, j)
+        li = wp.length(fi)
+        lj = wp.length(fj)
+        short = wp.min(li, lj) < 1.0e-9
+        li = wp.where(li < 1.0e-9, 1.0, li)
+        lj = wp.where(lj < 1.0e-9, 1.0, lj)
+        sij = wp.dot(fi, fj)
+        c = sij / (li * lj)
+        di = fj / (li * lj) - fi * (sij / (li * li * li * lj))
+        dj = fi / (li * lj) - fj * (sij / (li * lj * lj * lj))
+        g1 = di * qinv[0, i] + dj * qinv[0, j]
+        g2 = di * qinv[1, i] + dj * qinv[1, j]
+        g3 = di * qinv[2, i] + dj * qinv[2, j]
+        alpha = a_shear
+      else:  # volume, as ln J (`J_BARRIER`)
+        f1 = _col(f, 0)
+        f2 = _col(f, 1)
+        f3 = _col(f, 2)
+        jac = wp.determinant(f)
+        slope = 1.0 / J_BARRIER
+        if jac > J_BARRIER:
+          c = wp.log(jac)
+          slope = 1.0 / jac
+        else:
+          c = LOG_J_BARRIER + (jac - J_BARRIER) / J_BARRIER
+        cof = wp.matrix_from_cols(wp.cross(f2, f3), wp.cross(f3, f1), wp.cross(f1, f2))
+        gm = (cof @ wp.transpose(qinv)) * slope
+        g1 = _col(gm, 0)
+        g2 = _col(gm, 1)
+        g3 = _col(gm, 2)
+        alpha = a_volume
+      g0 = -(g1 + g2 + g3)
+      # XPBD: the multiplier's increment for this constraint
+      den = float(0.0)
+      if ci < 3:  # a stretch's gradients are a unit vector times the rest shape's: `TetStart.den_stretch`
+        den = den_stretch[ci]
+      else:
+        den = w[0] * wp.dot(g0, g0) + w[1] * wp.dot(g1, g1) + w[2] * wp.dot(g2, g2) + w[3] * wp.dot(g3, g3) + alpha
+      li_ = lv[ci]
+      dl = (-c - alpha * li_) / wp.where(den < 1.0e-20, 1.0, den)
+      dl = wp.where(short, 0.0, dl)
+      dl = wp.where(den < 1.0e-20, 0.0, dl)
+      p0 = p0 + g0 * (w[0] * dl)
+      p1 = p1 + g1 * (w[1] * dl)
+      p2 = p2 + g2 * (w[2] * dl)
+      p3 = p3 + g3 * (w[3] * dl)
+      lv[ci] = li_ + dl
+      if wp.static(pinned):
+        imp0 += g0 * (dl / dt)
+        imp1 += g1 * (dl / dt)
+        imp2 += g2 * (dl / dt)
+        imp3 += g3 * (dl / dt)
+    for ci in range(NCON):
+      lam[worldid, lbase + ci] = lv[ci]
+    d[ids[0]] = p0
+    d[ids[1]] = p1
+    d[ids[2]] = p2
+    d[ids[3]] = p3
+    if wp.static(pinned):
+      if w[0] == 0.0:
+        _pin_reaction(nodes, poses, colliders, worldid, loc[0], x0 + p0, imp0, body_impulse)
+      if w[1] == 0.0:
+        _pin_reaction(nodes, poses, colliders, worldid, loc[1], xp[ids[1]] + p1, imp1, body_impulse)
+      if w[2] == 0.0:
+        _pin_reaction(nodes, poses, colliders, worldid, loc[2], xp[ids[2]] + p2, imp2, body_impulse)
+      if w[3] == 0.0:
+        _pin_reaction(nodes, poses, colliders, worldid, loc[3], xp[ids[3]] + p3, imp3, body_impulse)
+
+  project.__name__ = project.__qualname__ = "_project_tet_pinned" if pinned else "_project_tet_free"
+  return wp.func(project)
+
+
+_project_tet_pinned = _projection(True)
+_project_tet_free = _projection(False)
 
 
 @wp.func
@@ -131,133 +305,12 @@ def _project_tet(
   body_impulse: wp.array2d(dtype=wp.spatial_vector),
   fresh: bool,
 ):
-  """The projections of `_solve_tet` from the tet's `TetStart`.
-
-  The four nodes stay in registers across the seven projections and are read and written once:
-  the projections depend on each other, so a global round trip per projection made a colour
-  pass wait on seven memory latencies (measured: 9 us per pass on an H200)."""
-  loc = s.loc
-  ids = s.ids
-  w = s.w
-  x0 = s.x0
-  e1 = s.e1
-  e2 = s.e2
-  e3 = s.e3
-  p0 = d[ids[0]]
-  p1 = d[ids[1]]
-  p2 = d[ids[2]]
-  p3 = d[ids[3]]
-  qinv = s.qinv
-  a_stretch = s.a_stretch
-  a_shear = s.a_shear
-  a_volume = s.a_volume
-  lbase = t * NCON
-  # the multipliers too, loaded together up front: read inside the projections, each would wait
-  # on its own memory round trip
-  lv = LamVec()
-  if not fresh:
-    lv = LamVec(lam[worldid, lbase], lam[worldid, lbase + 1], lam[worldid, lbase + 2], lam[worldid, lbase + 3],
-                lam[worldid, lbase + 4], lam[worldid, lbase + 5], lam[worldid, lbase + 6])
-  # per-node impulses from the constraints, handed to the body where a node is pinned
-  imp0 = wp.vec3(0.0)
-  imp1 = wp.vec3(0.0)
-  imp2 = wp.vec3(0.0)
-  imp3 = wp.vec3(0.0)
-  # No `continue` in this loop: Warp lowers a continue in an unrolled loop by guarding the rest of
-  # the iteration, and every value the guarded part assigns (the four nodes, the impulses, the
-  # multipliers) is then merged with a select: about 40 per projection, a sixth of a colour pass's
-  # instructions on an H100 (benchmarks/ncu_step.py). A degenerate constraint (a collapsed edge,
-  # a zero denominator) takes a zero increment instead; its divisors are replaced by 1 so that its
-  # gradient stays finite and the zero increment leaves every sum as it was.
-  for ci in range(NCON):
-    f = wp.matrix_from_cols(e1 + (p1 - p0), e2 + (p2 - p0), e3 + (p3 - p0)) @ qinv
-    g1 = wp.vec3(0.0)
-    g2 = wp.vec3(0.0)
-    g3 = wp.vec3(0.0)
-    c = float(0.0)
-    alpha = float(0.0)
-    short = False  # an edge too short to give the constraint a direction
-    if ci < 3:  # stretch along rest axis ci
-      fi = _col(f, ci)
-      li = wp.length(fi)
-      short = li < 1.0e-9
-      li = wp.where(short, 1.0, li)
-      c = li - 1.0
-      u = fi / li
-      g1 = u * qinv[0, ci]
-      g2 = u * qinv[1, ci]
-      g3 = u * qinv[2, ci]
-      alpha = a_stretch
-    elif ci < 6:  # shear between rest axes i < j
-      i = 0
-      j = 1
-      if ci == 4:
-        j = 2
-      if ci == 5:
-        i = 1
-        j = 2
-      fi = _col(f, i)
-      fj = _col(f, j)
-      li = wp.length(fi)
-      lj = wp.length(fj)
-      short = wp.min(li, lj) < 1.0e-9
-      li = wp.where(li < 1.0e-9, 1.0, li)
-      lj = wp.where(lj < 1.0e-9, 1.0, lj)
-      sij = wp.dot(fi, fj)
-      c = sij / (li * lj)
-      di = fj / (li * lj) - fi * (sij / (li * li * li * lj))
-      dj = fi / (li * lj) - fj * (sij / (li * lj * lj * lj))
-      g1 = di * qinv[0, i] + dj * qinv[0, j]
-      g2 = di * qinv[1, i] + dj * qinv[1, j]
-      g3 = di * qinv[2, i] + dj * qinv[2, j]
-      alpha = a_shear
-    else:  # volume, as ln J (`J_BARRIER`)
-      f1 = _col(f, 0)
-      f2 = _col(f, 1)
-      f3 = _col(f, 2)
-      jac = wp.determinant(f)
-      slope = 1.0 / J_BARRIER
-      if jac > J_BARRIER:
-        c = wp.log(jac)
-        slope = 1.0 / jac
-      else:
-        c = LOG_J_BARRIER + (jac - J_BARRIER) / J_BARRIER
-      cof = wp.matrix_from_cols(wp.cross(f2, f3), wp.cross(f3, f1), wp.cross(f1, f2))
-      gm = (cof @ wp.transpose(qinv)) * slope
-      g1 = _col(gm, 0)
-      g2 = _col(gm, 1)
-      g3 = _col(gm, 2)
-      alpha = a_volume
-    g0 = -(g1 + g2 + g3)
-    # XPBD: the multiplier's increment for this constraint
-    den = w[0] * wp.dot(g0, g0) + w[1] * wp.dot(g1, g1) + w[2] * wp.dot(g2, g2) + w[3] * wp.dot(g3, g3) + alpha
-    li_ = lv[ci]
-    dl = (-c - alpha * li_) / wp.where(den < 1.0e-20, 1.0, den)
-    dl = wp.where(short, 0.0, dl)
-    dl = wp.where(den < 1.0e-20, 0.0, dl)
-    p0 = p0 + g0 * (w[0] * dl)
-    p1 = p1 + g1 * (w[1] * dl)
-    p2 = p2 + g2 * (w[2] * dl)
-    p3 = p3 + g3 * (w[3] * dl)
-    lv[ci] = li_ + dl
-    imp0 += g0 * (dl / dt)
-    imp1 += g1 * (dl / dt)
-    imp2 += g2 * (dl / dt)
-    imp3 += g3 * (dl / dt)
-  for ci in range(NCON):
-    lam[worldid, lbase + ci] = lv[ci]
-  d[ids[0]] = p0
-  d[ids[1]] = p1
-  d[ids[2]] = p2
-  d[ids[3]] = p3
-  if w[0] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[0], x0 + p0, imp0, body_impulse)
-  if w[1] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[1], xp[ids[1]] + p1, imp1, body_impulse)
-  if w[2] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[2], xp[ids[2]] + p2, imp2, body_impulse)
-  if w[3] == 0.0:
-    _pin_reaction(nodes, poses, colliders, worldid, loc[3], xp[ids[3]] + p3, imp3, body_impulse)
+  """The seven projections of a tet (`_projection`): a tet with no pinned node (the warps with
+  none take one branch) leaves out the impulses."""
+  if wp.min(wp.min(s.w[0], s.w[1]), wp.min(s.w[2], s.w[3])) == 0.0:
+    _project_tet_pinned(s, nodes, colliders, t, dt, worldid, poses, xp, d, lam, body_impulse, fresh)
+  else:
+    _project_tet_free(s, nodes, colliders, t, dt, worldid, poses, xp, d, lam, body_impulse, fresh)
 
 
 @wp.func
@@ -308,7 +361,7 @@ def _solve_color(
 
 
 solve_color = wp.kernel(_solve_color)
-solve_color_fast = wp.kernel(_solve_color, module="unique", module_options={"fast_math": True, "enable_backward": False})
+solve_color_fast = fastmath.variant(solve_color)
 
 
 @wp.kernel
@@ -645,7 +698,7 @@ solve_fused = wp.kernel(_solve_fused)
 # (`solve_color_fast`). A colour pass waits on its tets' seven dependent projections, each with a
 # square root and divisions in its chain: on an H100 a pass of the paper scene took 3.40 us
 # instead of 4.83 (benchmarks/phases.py, one run). The CPU ignores the option.
-solve_fused_fast = wp.kernel(_solve_fused, module="unique", module_options={"fast_math": True, "enable_backward": False})
+solve_fused_fast = fastmath.variant(solve_fused)
 
 
 # nodes per world solve_shared holds: dx and the inverse mass, 16 KB of shared memory (a block may
@@ -878,7 +931,7 @@ def launch_fused(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_
   nw, nn, dev = state.nworld, model.nnode, state.x.device
   nlane = FUSED_BLOCK if dev.is_cuda else 1
   sc = state.surfaces
-  kernel = solve_fused_fast if model.fast_math and dev.is_cuda else solve_fused
+  kernel = fastmath.choose(solve_fused, model.fast_math, dev)
   wp.launch_tiled(
     solve_shared if use_shared(model, dev) else kernel, dim=[nw], block_dim=nlane,
     inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider if ncollider is None else ncollider, state.near if near is None else near, nn, model.margin,
@@ -905,7 +958,7 @@ def solve(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_next: C
   if use_fused(model, dev, nw):
     launch_fused(model, state, cs, poses_next, dt, body_impulse)
     return
-  color_kernel = solve_color_fast if model.fast_math and dev.is_cuda else solve_color
+  color_kernel = fastmath.choose(solve_color, model.fast_math, dev)
   for it in range(model.iterations):
     for c in range(lattice.NCOLOR):
       a, b = int(model.color_start[c]), int(model.color_start[c + 1])

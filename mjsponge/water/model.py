@@ -103,6 +103,10 @@ class FluidModel:
   values: dict
   x0: np.ndarray
   sound_speed: float  # m/s, the same in every world (it sets the initial compression)
+  # on CUDA the pair walks (the water's density and forces, the pores' five) compiled with fast math
+  # (`mjsponge.fastmath`); False: IEEE arithmetic, as on the CPU. Read at each launch, so set it
+  # before the first step where the step is captured in a CUDA graph.
+  fast_math: bool = True
 
 
 def sound_speed(cfg_c: float, gravity: np.ndarray, height: float) -> float:

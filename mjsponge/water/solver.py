@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from .. import fastmath
 from ..geometry import ColliderPoses, Colliders, ColliderSet, add_body_impulse, collider_point_velocity, collider_sdf
 from ..grid import Grid, neighbour_run, neighbourhood
 from ..lanes import lane_sum, lane_sum3, lane_sum33
@@ -394,6 +395,11 @@ def reorder(
     v_out[i] = v_in[j]
 
 
+# the pair walks with fast math on CUDA (`FluidModel.fast_math`)
+fastmath.variant(density_pressure)
+fastmath.variant(fluid_forces)
+
+
 # -- the phases ---------------------------------------------------------------------------------
 
 
@@ -410,7 +416,7 @@ def bin(model: FluidModel, state: FluidState):
 def densities(model: FluidModel, state: FluidState, cs: ColliderSet, poses: ColliderPoses):
   c = state.cells
   wp.launch(
-    density_pressure, dim=(state.nworld, model.n * state.lanes),
+    fastmath.choose(density_pressure, model.fast_math, state.x.device), dim=(state.nworld, model.n * state.lanes),
     inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, state.lanes, poses,
             state.x_sorted, c.cell_start, c.cell_end],
     outputs=[state.rho, state.p, state.normal, state.near], device=state.x.device,
@@ -420,7 +426,7 @@ def densities(model: FluidModel, state: FluidState, cs: ColliderSet, poses: Coll
 def forces(model: FluidModel, state: FluidState, cs: ColliderSet, poses: ColliderPoses, dt: float, body_impulse):
   c = state.cells
   wp.launch(
-    fluid_forces, dim=(state.nworld, model.n * state.lanes),
+    fastmath.choose(fluid_forces, model.fast_math, state.x.device), dim=(state.nworld, model.n * state.lanes),
     inputs=[model.params, model.material, model.grid, model.walls, cs.colliders, cs.ncollider, dt, state.lanes, poses,
             state.x_sorted, state.v_sorted, state.rho, state.p, state.normal, state.near, state.acc_ext, c.cell_start,
             c.cell_end],
