@@ -162,8 +162,10 @@ class CellSort:
     count = nworld * n
     self.keys = wp.zeros(2 * count, dtype=int, device=device)
     self.values = wp.zeros(2 * count, dtype=int, device=device)  # [:count]: point slots by cell
-    self.cell_start = wp.zeros(nworld * grid.ncell + extra_cells, dtype=int, device=device)
-    self.cell_end = wp.zeros(nworld * grid.ncell + extra_cells, dtype=int, device=device)
+    # one buffer, cleared by one memset per sort: its halves are the ranges' starts and ends
+    ncell = nworld * grid.ncell + extra_cells
+    self._ranges = wp.zeros(2 * ncell, dtype=int, device=device)
+    self.cell_start, self.cell_end = self._ranges[:ncell], self._ranges[ncell:]
 
   def bin(self, x: wp.array):
     """Sorts the points x (nworld * n,) by cell; `values[:count]` then lists them by cell."""
@@ -174,6 +176,5 @@ class CellSort:
     """Sorts by the keys already written (values: the points' slots) and finds the cell ranges."""
     count = self.nworld * self.n
     wp.utils.radix_sort_pairs(self.keys, self.values, count)
-    self.cell_start.zero_()
-    self.cell_end.zero_()
+    self._ranges.zero_()
     wp.launch(cell_ranges, dim=count, inputs=[count, self.keys], outputs=[self.cell_start, self.cell_end], device=self.device)

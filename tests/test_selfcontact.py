@@ -273,9 +273,10 @@ def test_pairs_of_one_sponge_near_at_rest_are_skipped_and_no_others():
   ss, model = sim.sponge_state, sim.sponge_model
   rest = model.rest_d.numpy()
   surf = ss.surfaces.surf.node.numpy()
+  order = np.sort(surf)  # the nodes picked below by node id, not by the surface's (Morton) order
   bottom, top = (sim.sponges[n].block for n in ("bottom", "top"))
   spacing = 0.01
-  ontop = [k for k in surf if bottom.start <= k < bottom.stop and rest[k, 2] > rest[bottom.start : bottom.stop, 2].max() - 1e-6]
+  ontop = [k for k in order if bottom.start <= k < bottom.stop and rest[k, 2] > rest[bottom.start : bottom.stop, 2].max() - 1e-6]
   a = min(ontop, key=lambda k: np.linalg.norm(rest[k, :2] - rest[ontop, :2].mean(0)))
 
   def push_between(b):
@@ -291,11 +292,11 @@ def test_pairs_of_one_sponge_near_at_rest_are_skipped_and_no_others():
     return corr[slot[a]], corr[slot[b]]
 
   def partner(dist, first, last):
-    return next(k for k in surf if first <= k < last and k != a and abs(np.linalg.norm(rest[k] - rest[a]) - dist * spacing) < 1e-4)
+    return next(k for k in order if first <= k < last and k != a and abs(np.linalg.norm(rest[k] - rest[a]) - dist * spacing) < 1e-4)
 
   ca, cb = push_between(partner(1.0, bottom.start, bottom.stop))
   assert not ca.any() and not cb.any(), (ca, cb)
-  for b in (partner(3.0, bottom.start, bottom.stop), next(k for k in surf if top.start <= k < top.stop)):
+  for b in (partner(3.0, bottom.start, bottom.stop), next(k for k in order if top.start <= k < top.stop)):
     ca, cb = push_between(b)
     # apart along x, each by a share of the 0.3-spacing overlap (averaged with the other spheres b
     # now overlaps around a)

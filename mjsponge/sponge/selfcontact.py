@@ -282,6 +282,17 @@ def apply_push(surf: SurfaceNodes, nnode: int, corr: wp.array(dtype=wp.vec3), dx
   dx[i] = dx[i] + corr[worldid * nsurf + s]
 
 
+def _morton_order(x: np.ndarray) -> np.ndarray:
+  """The order of the points x (n, 3) along a Z-order curve over their bounding box, 10 bits an axis."""
+  lo, hi = x.min(0), x.max(0)
+  q = np.floor((x - lo) / np.maximum(hi - lo, 1e-12) * 1023.0).astype(np.int64)
+  code = np.zeros(len(x), dtype=np.int64)
+  for bit in range(10):
+    for axis in range(3):
+      code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+  return np.argsort(code, kind="stable")
+
+
 class SelfContact:
   """The spheres, BVH and buffers of one simulation's sponge surfaces over `nworld` worlds.
 
@@ -293,7 +304,9 @@ class SelfContact:
     nworld = state.nworld
     node, radius, reach, apart = [], [], [], []
     for b in model.blocks:
-      sn = b.lattice.surface_nodes + b.start
+      # in Morton order of their rest positions, so that a warp's queries (one node per thread)
+      # walk the same branches of the BVH instead of 32 different ones
+      sn = b.lattice.surface_nodes[_morton_order(b.lattice.rest[b.lattice.surface_nodes])] + b.start
       h = b.lattice.spacing
       node.append(sn)
       radius.append(np.full(len(sn), RADIUS * h))
