@@ -10,7 +10,9 @@ in no fixed order, as with one thread). On the CPU a launch runs its threads in 
 1: the walk and its sums are the single thread's, in its order.
 
 The water's own neighbour loops (density and forces) share a particle's walk over its neighbours
-the same way.
+the same way, and the nodes' walks over the water around them (`node_pressure`, `node_lump`) a
+node's (lanes from the nodes' count: a thousand nodes walked one thread each kept four blocks
+busy for 30 us a launch on an H100).
 """
 
 from __future__ import annotations

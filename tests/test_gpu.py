@@ -70,14 +70,16 @@ def test_views_on_the_card_alias_the_state():
 
 @cuda
 @pytest.mark.parametrize("lanes", [2, 8, 32])
-def test_pore_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
-  """The pore kernels' lanes (`mjsponge.lanes`) sum each particle's nodes in another order than one
-  thread does, and nothing else: the wet sponge moves the same either way."""
+def test_pore_walks_shared_by_lanes_match_one_thread_per_item(lanes):
+  """The pore kernels' lanes (`mjsponge.lanes`) sum each particle's nodes, and each node's
+  particles, in another order than one thread does, and nothing else: the wet sponge moves the
+  same either way."""
   path = os.path.join(ROOT, "models", "ball_on_wet_sponge.xml")
   one, shared = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
   assert shared.pores.lanes > 1, "the lanes rule gave this scene one thread per particle"
-  one.pores.lanes = 1
-  shared.pores.lanes = lanes
+  assert shared.pores.node_lanes > 1, "the lanes rule gave this scene one thread per node"
+  one.pores.lanes = one.pores.node_lanes = 1
+  shared.pores.lanes = shared.pores.node_lanes = lanes
   for sim in (one, shared):
     sim.step(20)
   for kind in ("fluids", "sponges"):

@@ -167,6 +167,7 @@ def node_pressure(
   chi_in: wp.array(dtype=float),
   cell_start_in: wp.array(dtype=int),
   cell_end_in: wp.array(dtype=int),
+  lanes: int,  # threads per node (`mjsponge.lanes`)
   # State out:
   saturation_out: wp.array(dtype=float),
 ):
@@ -177,7 +178,9 @@ def node_pressure(
   linear retention curve -p_c (1 - s) and, past full, goes on rising as p_c (s - 1), counted on
   the water inside the sponge only (a face under water must not push the pool away), so over-full
   pores push their surplus out."""
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   mat = material[worldid % material.shape[0]]
   pw = worldid % pores.suction.shape[0]
   n = worldid * nodes.nnode + k
@@ -189,12 +192,16 @@ def node_pressure(
   nb = neighbourhood(grid, worldid, xn, 1)
   for q in range(nb.runs):
     run = neighbour_run(grid, nb, q, cell_start_in, cell_end_in)
-    for j in range(run[0], run[1]):
+    for j in range(run[0] + lane, run[1], lanes):
       d = wp.length(x_in[j] - xn)
       if d < h:
         w = cubic_w(d, h)
         rho_f += w
         rho_in += w * wp.clamp((chi_in[j] / cover - 0.5) * 2.0, 0.0, 1.0)
+  rho_f = lane_sum(rho_f, lanes)
+  rho_in = lane_sum(rho_in, lanes)
+  if lane != 0:
+    return
   full = pores.porosity[pw, k] * mat.rho0 * cover / mat.mass
   s = wp.clamp(rho_f / full, 0.0, 1.0)
   saturation_out[n] = s
@@ -307,6 +314,7 @@ def node_lump(
   chi_in: wp.array(dtype=float),
   cell_start_in: wp.array(dtype=int),
   cell_end_in: wp.array(dtype=int),
+  lanes: int,  # threads per node (`mjsponge.lanes`)
   # State out:
   v_node: wp.array(dtype=wp.vec3),
   inv_mass_out: wp.array(dtype=float),
@@ -321,7 +329,9 @@ def node_lump(
   too. With several solves per substep the lumped water starts a solve's share of its
   acceleration over the substep into it and gains a share before each further solve
   (`node_drag`)."""
-  worldid, k = wp.tid()
+  worldid, tl = wp.tid()
+  k = tl // lanes
+  lane = tl % lanes
   mat = material[worldid % material.shape[0]]
   pw = worldid % pores.drag_rate.shape[0]
   n = worldid * nodes.nnode + k
@@ -334,7 +344,7 @@ def node_lump(
   nb = neighbourhood(grid, worldid, xn, 1)
   for q in range(nb.runs):
     run = neighbour_run(grid, nb, q, cell_start_in, cell_end_in)
-    for j in range(run[0], run[1]):
+    for j in range(run[0] + lane, run[1], lanes):
       d = wp.length(x_in[j] - xn)
       if d < 1.0e-9:
         continue
@@ -346,6 +356,11 @@ def node_lump(
         lump_m += wgt
         lump_p += v_in[j] * wgt
         lump_p0 += v_start_in[j] * wgt
+  lump_m = lane_sum(lump_m, lanes)
+  lump_p = lane_sum3(lump_p, lanes)
+  lump_p0 = lane_sum3(lump_p0, lanes)
+  if lane != 0:
+    return
   lump_m *= mat.mass
   lump_p *= mat.mass
   lump_p0 *= mat.mass
@@ -647,6 +662,7 @@ class PoreCoupling:
     self.drag_mass = wp.zeros(nworld * nn, dtype=float, device=device)
     self.nworld = nworld
     self.lanes = lanes_for(device, nworld * fm.n)  # threads per particle in the walks over nodes
+    self.node_lanes = lanes_for(device, nworld * sm.nnode)  # threads per node in the nodes' walks over particles
 
   def set_material(self, fm: FluidModel, sm: SpongeModel, dt: float):
     """The per-world pore arrays from the sponges' and the water's values, at the sponges' solve
@@ -683,8 +699,9 @@ class PoreCoupling:
   def node_pressures(self, fm: FluidModel, fs: FluidState, ss: SpongeState):
     c = fs.cells
     wp.launch(
-      fastmath.choose(node_pressure, fm.fast_math, self.device), dim=(self.nworld, self.nodes.nnode),
-      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, fs.x_sorted, self.chi, c.cell_start, c.cell_end],
+      fastmath.choose(node_pressure, fm.fast_math, self.device), dim=(self.nworld, self.nodes.nnode * self.node_lanes),
+      inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, fs.x_sorted, self.chi, c.cell_start, c.cell_end,
+              self.node_lanes],
       outputs=[ss.saturation], device=self.device,
     )
 
@@ -708,9 +725,9 @@ class PoreCoupling:
            poses: ColliderPoses, dt: float, ncycle: int, body_impulse):
     c = fs.cells
     wp.launch(
-      fastmath.choose(node_lump, fm.fast_math, self.device), dim=(self.nworld, sm.nnode),
+      fastmath.choose(node_lump, fm.fast_math, self.device), dim=(self.nworld, sm.nnode * self.node_lanes),
       inputs=[fm.params, fm.material, fm.grid, self.nodes, self.material, sm.nodes, cs.colliders, sm.gravity, dt, ncycle, dt / ncycle,
-              poses, fs.x_sorted, fs.v_sorted, fs.v_star, self.chi, c.cell_start, c.cell_end],
+              poses, fs.x_sorted, fs.v_sorted, fs.v_star, self.chi, c.cell_start, c.cell_end, self.node_lanes],
       outputs=[ss.v, ss.inv_mass, self.lump_v, self.lump_step, self.drag_mass, body_impulse], device=self.device,
     )
 
