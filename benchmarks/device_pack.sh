@@ -11,7 +11,7 @@
 # Then, back to back on the device (the machine stays warm ~30 s between calls):
 #   carry [".devpack/a"]  command: bash .devpack/a/stage.sh
 #   carry [".devpack/b"]  command: bash .devpack/b/stage.sh
-#   carry [".devpack/c", "mjsponge_plugin/libmjsponge_plugin.so"]
+#   carry [".devpack/c", "mjsponge_plugin/libmjsponge_plugin.so"]   (and ".baseline" for ab.sh)
 #         command: source .devpack/c/stage.sh && OUT=$OUT bash benchmarks/gpu.sh tests sponge render
 # (Two parts, as until 2026-12-22, left 66 KB under the limit with the tree as it grew, and a call
 # was refused.)

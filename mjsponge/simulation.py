@@ -296,11 +296,16 @@ class Simulation:
     """The sponges' saturation for the state as it stands (after load or reset), so that it does
     not read 0 until the first step. Only the sorted copies, the particles' node sums (chi, which
     the inside reading weighs by) and pressures, and the node arrays are written; the first
-    substep recomputes the pressures before any force reads them."""
-    with wp.ScopedDevice(self.device):
-      water_solver.bin(self.water_model, self.water_state)
-      self.pores.begin(self.sponge_state)
-      self.pores.densities(self.water_model, self.water_state, self.sponge_state)
+    substep recomputes the pressures before any force reads them. With the exact kernels, so
+    that a simulation whose `FluidModel.fast_math` is turned off after load starts exact too."""
+    fast, self.water_model.fast_math = self.water_model.fast_math, False
+    try:
+      with wp.ScopedDevice(self.device):
+        water_solver.bin(self.water_model, self.water_state)
+        self.pores.begin(self.sponge_state)
+        self.pores.densities(self.water_model, self.water_state, self.sponge_state)
+    finally:
+      self.water_model.fast_math = fast
 
   # -- stepping -------------------------------------------------------------------------------
 

@@ -151,7 +151,9 @@ def test_water_with_fast_math_follows_the_exact_one_on_the_card():
   mm): fast and exact within a thousandth of the motion, the bound of the lanes' reordering
   above, which a wrong pair term (a lost or doubled share of a neighbour) would exceed many times.
   Then the wet sponge under the ball (the five pore walks), 20 steps: within 1e-4 m, as the pore
-  lanes' test."""
+  lanes' test; and, since the nodes' forces are atomic sums in no fixed order, its pore passes
+  once more on one state, exact and fast: the particles' node sums and accelerations and the
+  nodes' saturations must differ (the fast kernels ran) by less than 1e-4 of their size."""
   one, fast = (mjsponge.load(os.path.join(ROOT, "models", "dam_break.xml"), nworld=2, device="cuda") for _ in range(2))
   one.water_model.fast_math = False
   assert fast.water_model.fast_math
@@ -176,3 +178,18 @@ def test_water_with_fast_math_follows_the_exact_one_on_the_card():
       assert np.isfinite(b).all()
       print(f"wet sponge, 20 steps, {name}: apart {np.abs(b - a).max() * 1e6:.3f} um")
       np.testing.assert_allclose(b, a, atol=1e-4, err_msg=name)
+  fm, fs, ss, pores = fast.water_model, fast.water_state, fast.sponge_state, fast.pores
+  out = {}
+  for on in (False, True):
+    fm.fast_math = on
+    with wp.ScopedDevice(fast.device):
+      pores.densities(fm, fs, ss)
+      pores.forces(fm, fs)
+    out[on] = {"chi": pores.chi.numpy(), "acc": fs.acc_ext.numpy(), "saturation": ss.saturation.numpy()}
+  for key in out[True]:
+    a, b = out[False][key], out[True][key]
+    scale, apart = np.abs(a).max(), np.abs(b - a).max()
+    print(f"pore pass, {key}: apart {apart:.3g} of {scale:.3g}")
+    assert scale > 0.0 and np.isfinite(b).all(), key
+    assert apart <= 1e-4 * scale, (key, apart, scale)
+  assert any(np.abs(out[True][k] - out[False][k]).max() > 0.0 for k in out[True]), "no difference: the pores' fast kernels did not run"

@@ -66,7 +66,7 @@ def _pin_reaction(
 @wp.struct
 class TetStart:
   """What a tet's projections read that stays fixed through a solve: its nodes, their inverse
-  masses and start positions, its rest shape and compliances. `_sweeps` loads the next colour's
+  masses and start positions, its rest shape and compliances, and its stretch denominators. `_sweeps` loads the next colour's
   before the barrier that ends the current one, so that after it a tet waits on one memory round
   trip (its displacements) instead of two (its node indices, then its nodes)."""
 
