@@ -89,6 +89,27 @@ def test_pore_walks_shared_by_lanes_match_one_thread_per_item(lanes):
       np.testing.assert_allclose(b, a, atol=1e-4, err_msg=name)
 
 
+def _dam_breaks_apart(configure, unchanged: str):
+  """Two dam breaks on the card, made to differ by configure(one, other), 2 steps each: asserts
+  that the water moved, that the two differ, and by at most a thousandth of the motion (float32
+  rounding in another order or precision, where a wrong pair term would move the water by a good
+  fraction of its motion). Returns the two simulations and the start positions."""
+  path = os.path.join(ROOT, "models", "dam_break.xml")
+  one, other = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
+  configure(one, other)
+  x0 = one.fluids["water"].positions()
+  for sim in (one, other):
+    sim.step(2)
+  a, b = one.fluids["water"].positions(), other.fluids["water"].positions()
+  assert np.isfinite(b).all()
+  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  print(f"2 steps: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.4f} um")
+  assert moved > 2e-4, "the water did not move: the test would compare nothing"
+  assert apart > 0.0, f"no difference: {unchanged}"
+  assert apart <= 1e-3 * moved, (moved, apart)
+  return one, other, x0
+
+
 @cuda
 @pytest.mark.parametrize("lanes", [2, 8, 32])
 def test_water_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
@@ -98,20 +119,11 @@ def test_water_walks_shared_by_lanes_match_one_thread_per_particle(lanes):
   another order, where a lane's share of the neighbours lost or counted twice would change the
   density by a good fraction and the motion with it. Measured on an H100 (2026-12-22): 0.18 mm
   apart after 20 steps of 17 mm, as a reordering grows in the splash."""
-  path = os.path.join(ROOT, "models", "dam_break.xml")
-  one, shared = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
-  one.water_state.lanes = 1
-  shared.water_state.lanes = lanes
-  x0 = one.fluids["water"].positions()
-  for sim in (one, shared):
-    sim.step(2)
-  a, b = one.fluids["water"].positions(), shared.fluids["water"].positions()
-  assert np.isfinite(b).all()
-  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
-  print(f"2 steps: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.4f} um")
-  assert moved > 2e-4, "the water did not move: the test would compare nothing"
-  assert apart > 0.0, "no difference: the lanes did not share the walks"
-  assert apart <= 1e-3 * moved, (moved, apart)
+  def configure(one, shared):
+    one.water_state.lanes = 1
+    shared.water_state.lanes = lanes
+
+  one, shared, x0 = _dam_breaks_apart(configure, "the lanes did not share the walks")
   # later the splash grows any reordering; 18 more steps show by how much (printed, not bounded)
   for sim in (one, shared):
     sim.step(18)
@@ -154,19 +166,11 @@ def test_water_with_fast_math_follows_the_exact_one_on_the_card():
   lanes' test; and, since the nodes' forces are atomic sums in no fixed order, its pore passes
   once more on one state, exact and fast: the particles' node sums and accelerations and the
   nodes' saturations must differ (the fast kernels ran) by less than 1e-4 of their size."""
-  one, fast = (mjsponge.load(os.path.join(ROOT, "models", "dam_break.xml"), nworld=2, device="cuda") for _ in range(2))
-  one.water_model.fast_math = False
-  assert fast.water_model.fast_math
-  x0 = one.fluids["water"].positions()
-  for sim in (one, fast):
-    sim.step(2)
-  a, b = one.fluids["water"].positions(), fast.fluids["water"].positions()
-  assert np.isfinite(b).all()
-  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
-  print(f"dam break, 2 steps: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.4f} um")
-  assert moved > 2e-4, "the water did not move: the test would compare nothing"
-  assert apart > 0.0, "no difference: the fast kernels did not run"
-  assert apart <= 1e-3 * moved, (moved, apart)
+  def configure(one, fast):
+    one.water_model.fast_math = False
+    assert fast.water_model.fast_math
+
+  _dam_breaks_apart(configure, "the fast kernels did not run")
   path = os.path.join(ROOT, "models", "ball_on_wet_sponge.xml")
   one, fast = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
   one.water_model.fast_math = False
