@@ -31,6 +31,7 @@ def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--scene", default="paper", choices=list(SCENES))
   ap.add_argument("--warm", type=int, default=3, help="eager steps before the profiled one")
+  ap.add_argument("--nworld", type=int, default=1, help="worlds batched (4096: the colour launches of a batched solve)")
   ap.add_argument("--device", default="cuda:0", help="cpu: a check that it runs (no profiler range)")
   args = ap.parse_args()
   wp.config.cuda_output = "cubin"  # the kernel cache of benchmarks/aot_cache.py holds CUBINs
@@ -39,7 +40,7 @@ def main():
   from mjsponge.sponge.solver import use_fused  # pylint: disable=import-outside-toplevel
 
   device = wp.get_device(args.device)
-  sim = mjsponge.load(SCENES[args.scene] or render.paper_scene(), device=device)
+  sim = mjsponge.load(SCENES[args.scene] or render.paper_scene(), nworld=args.nworld, device=device)
   sim.sponge_model.fused_solve = use_fused(sim.sponge_model, device, sim.nworld, captured=True)
   sim.check_every = 10**9
   with wp.ScopedDevice(device):
@@ -54,7 +55,7 @@ def main():
     wp.synchronize_device(device)
     if cuda is not None:
       cuda.cuProfilerStop()
-  print(f"{args.scene}: one step profiled ({sim.nworld} world, solve {'fused' if sim.sponge_model.fused_solve else 'colour launches'})")
+  print(f"{args.scene}: one step profiled ({sim.nworld} worlds, solve {'fused' if sim.sponge_model.fused_solve else 'colour launches'})")
 
 
 if __name__ == "__main__":
