@@ -183,13 +183,15 @@ def test_water_with_fast_math_follows_the_exact_one_on_the_card():
       print(f"wet sponge, 20 steps, {name}: apart {np.abs(b - a).max() * 1e6:.3f} um")
       np.testing.assert_allclose(b, a, atol=1e-4, err_msg=name)
   fm, fs, ss, pores = fast.water_model, fast.water_state, fast.sponge_state, fast.pores
+  rho = wp.clone(fs.rho)  # the pore pass adds the nodes' solid share to the density in place
   out = {}
   for on in (False, True):
     fm.fast_math = on
+    wp.copy(fs.rho, rho)
     with wp.ScopedDevice(fast.device):
       pores.densities(fm, fs, ss)
       pores.forces(fm, fs)
-    out[on] = {"chi": pores.chi.numpy(), "acc": fs.acc_ext.numpy(), "saturation": ss.saturation.numpy()}
+    out[on] = {"chi": pores.chi.numpy().copy(), "acc": fs.acc_ext.numpy().copy(), "saturation": ss.saturation.numpy().copy()}
   for key in out[True]:
     a, b = out[False][key], out[True][key]
     scale, apart = np.abs(a).max(), np.abs(b - a).max()
