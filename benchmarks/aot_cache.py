@@ -24,7 +24,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
 
-def build_kernels():
+def build_kernels(fused_shapes=()):
   """Loads and steps every scene the GPU run uses, on the CPU, rendering where the run renders."""
   import fluid
   import render
@@ -48,6 +48,11 @@ def build_kernels():
   sim = mjsponge.load(render.paper_scene(), nworld=2, device="cpu")
   sim.step(2)
   Renderer(sim, None, 16, 12).render_device()
+  from mjsponge.sponge import solver
+
+  for shape in fused_shapes:  # the fused solve's other blocks and register caps (benchmarks/robot.py --solve fused:B:R)
+    block, *regs = (int(v) for v in shape.split(":"))
+    solver.fused_variant(True, block, regs[0] if regs else None)
 
 
 def main():
@@ -55,10 +60,12 @@ def main():
   ap.add_argument("--arch", type=int, nargs="+", default=[90], help="SM architectures (90: H100 and H200)")
   ap.add_argument("--modules", nargs="*", default=None, metavar="PREFIX",
                   help="compile only the modules whose names start so (after changing one kernel file; the cache keeps the rest)")
+  ap.add_argument("--fused-shapes", nargs="*", default=[], metavar="BLOCK[:REGS]",
+                  help="fast-math fused solves for these threads per world and register caps")
   args = ap.parse_args()
   wp.init()
   t0 = time.perf_counter()
-  build_kernels()
+  build_kernels(args.fused_shapes)
   from warp._src.context import user_modules  # every module that holds kernels, by name
 
   mods = [m for m in list(user_modules.values()) if m.kernels]

@@ -13,14 +13,19 @@ import json
 import time
 
 import numpy as np
+import robot
 import warp as wp
 
 from mjsponge.envs.vector import SpongeVectorEnv
 
 
-def bench(task, nworld, steps, device, graph, baseline=False):
+def bench(task, nworld, steps, device, graph, baseline=False, solve="auto"):
   env = SpongeVectorEnv(task, num_envs=nworld, device=device, randomize="init")
   env.use_graph = graph
+  name, block, regs = robot.parse_solve(solve)
+  sm = env.sim.sponge_model
+  sm.fused_solve = {"auto": None, "fused": True, "colors": False}[name]
+  sm.fused_block, sm.fused_regs = block, regs
   # the sponge solve as before 2026-12-22: exact math, the contacts searched in every iteration
   env.sim.sponge_model.candidates = not baseline
   env.sim.sponge_model.fast_math = env.sim.sponge_model.fast_math and not baseline
@@ -38,7 +43,7 @@ def bench(task, nworld, steps, device, graph, baseline=False):
   return {"task": task, "nworld": nworld, "graph": graph, "steps": steps, "seconds": dt, "env_steps_per_s": nworld * steps / dt,
           "device": str(env.device), "name": wp.get_device(device).name, "particles": 0 if env.sim.water_model is None else env.sim.water_model.n,
           "nodes": env.sim.sponge_model.nnode,
-          "baseline": baseline}
+          "baseline": baseline, "solve": solve}
 
 
 def main():
@@ -52,7 +57,12 @@ def main():
   p.add_argument("--baseline", action="store_true",
                  help="also each case with the sponge solve as before 2026-12-22 (exact math, contacts searched in every iteration: "
                       "`SpongeModel.fast_math` and `candidates` off)")
+  p.add_argument("--solve", nargs="+", default=["auto"], metavar="SOLVE",
+                 help="the sponge solve, each in turn: auto, fused, fused:BLOCK[:REGS] or colors (benchmarks/robot.py)")
   args = p.parse_args()
+  for solve in args.solve:
+    if robot.parse_solve(solve)[0] not in ("auto", "fused", "colors"):
+      p.error(f"--solve {solve}: auto, fused, fused:BLOCK[:REGS] or colors")
   device = args.device or ("cuda" if wp.is_cuda_available() else "cpu")
   rows = []
   for task in args.tasks:
@@ -60,11 +70,12 @@ def main():
       graphs = (True,) if args.graph_only else (True, False)
       for graph in (graphs if wp.get_device(device).is_cuda else (False,)):
         for base in ((False, True) if args.baseline else (False,)):
-          r = bench(task, n, args.steps, device, graph, base)
-          print(json.dumps(r), flush=True)
-          rows.append(r)
-          with open(args.out, "w") as f:  # after every case: a run cut off keeps what it measured
-            json.dump(rows, f, indent=1)
+          for solve in args.solve:
+            r = bench(task, n, args.steps, device, graph, base, solve)
+            print(json.dumps(r), flush=True)
+            rows.append(r)
+            with open(args.out, "w") as f:  # after every case: a run cut off keeps what it measured
+              json.dump(rows, f, indent=1)
 
 
 if __name__ == "__main__":

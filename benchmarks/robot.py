@@ -53,10 +53,23 @@ def _timed(step, device, steps):
   return (time.perf_counter() - t) / steps * 1e3
 
 
+def parse_solve(solve: str):
+  """"fused:BLOCK[:REGS]" -> ("fused", BLOCK, REGS): the fused solve with BLOCK threads per world
+  and at most REGS registers a thread (`SpongeModel.fused_block`, `fused_regs`); other names pass."""
+  name, *shape = solve.split(":")
+  if name not in ("auto", "search", "fused", "shared", "colors") or len(shape) > 2 or (shape and name != "fused"):
+    raise argparse.ArgumentTypeError(f"--solve {solve!r}: auto, search, fused, fused:BLOCK[:REGS], shared or colors")
+  block = int(shape[0]) if shape else None
+  regs = int(shape[1]) if len(shape) > 1 else None
+  return name, block, regs
+
+
 def time_sponge(nworld, device, steps, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(SCENE, nworld=nworld, device=device)
+  solve, block, regs = parse_solve(solve)
+  sim.sponge_model.fused_block, sim.sponge_model.fused_regs = block, regs
   sim.sponge_model.fused_solve = {"auto": None, "search": None, "fused": True, "shared": True, "colors": False}[solve]
   sim.sponge_model.shared_solve = solve == "shared"
   # "search": the solve as before 2026-12-22's fourth session (exact math, contacts searched in every iteration)
@@ -93,29 +106,39 @@ def main():
   ap.add_argument("--device", default=None)
   ap.add_argument("--nworld", type=int, nargs="*", default=[1, 64, 1024, 4096])
   ap.add_argument("--steps", type=int, default=20)
-  ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "search", "fused", "shared", "colors"],
-                  help="the sponge solve, each in turn (benchmarks/sponge.py)")
+  ap.add_argument("--solve", nargs="*", default=["auto"], metavar="SOLVE",
+                  help="the sponge solve, each in turn: auto, search, fused, fused:BLOCK[:REGS] (threads per world, "
+                       "register cap), shared or colors (benchmarks/sponge.py)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
+  for solve in args.solve:
+    try:
+      parse_solve(solve)
+    except argparse.ArgumentTypeError as e:
+      ap.error(str(e))
   wp.config.log_level = wp.LOG_WARNING
   wp.init()
-  from mjsponge.sponge.solver import use_fused, use_shared  # pylint: disable=import-outside-toplevel
+  from mjsponge.sponge.solver import fused_shape, use_fused, use_shared  # pylint: disable=import-outside-toplevel
 
   device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
   results = {"device": str(device), "device_name": device.name, "scene": "models/robots/panda_gripper.xml", "cases": []}
+  rigid = {}  # nworld -> MuJoCo Warp's ms per step, measured once per world count
   for nw, solve in ((n, s) for n in args.nworld for s in args.solve):
     ms, sim = time_sponge(nw, device, args.steps, solve)
-    ms_rigid = time_rigid(nw, device, args.steps)
+    if nw not in rigid:
+      rigid[nw] = time_rigid(nw, device, args.steps)
+    ms_rigid = rigid[nw]
     r = {
       "nworld": nw, "solve": solve, "sponge_nodes": sum(v.count for v in sim.sponges.values()), "substeps": sim.nsubstep,
       "timestep_ms": sim.timestep * 1e3, "ms_per_step": ms, "world_steps_per_s": nw / (ms * 1e-3),
       "rigid_ms_per_step": ms_rigid, "rigid_world_steps_per_s": nw / (ms_rigid * 1e-3), "sponge_over_rigid": ms / ms_rigid,
       "fused_solve": bool(use_fused(sim.sponge_model, device, nw, captured=sim._graph is not None)),
       "shared_solve": bool(use_shared(sim.sponge_model, device)),
+      "fused_shape": list(fused_shape(sim.sponge_model, device, nw)),
     }
     results["cases"].append(r)
     results_file.save(args.out, results)
-    print(f"robot x {nw:<5d} {solve:<6s} {ms:8.3f} ms/step ({r['world_steps_per_s']:,.0f} world-steps/s)  rigid {ms_rigid:7.3f} ms "
+    print(f"robot x {nw:<5d} {solve:<10s} {ms:8.3f} ms/step ({r['world_steps_per_s']:,.0f} world-steps/s)  rigid {ms_rigid:7.3f} ms "
           f"({r['rigid_world_steps_per_s']:,.0f}/s)  ratio {r['sponge_over_rigid']:.1f}  fused={r['fused_solve']}", flush=True)
     del sim
 

@@ -238,15 +238,14 @@ def test_wring_twisting_stays_finite_and_wrings_water_out(wrung):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-  "since node saturations are read over the kernel's share inside the sponge (2026-12-22), a full "
-  "sponge's faces no longer under-read and hold water back: the wrung sponge drips (99 -> 63 g "
-  "counted inside after 40 steps) and the drops hanging at its faces and edges still fall in the "
-  "nodes' kernels (1 cm water, h 2 cm, a sponge 2.5 cm thick), so the observation reads 80 g (27% "
-  "high; 88 g before the inside-only reading). docs/envs.md says so"))
 def test_wrung_sponge_absorbed_observation_matches_the_particles_inside(wrung):
+  """The observation counts the particles in the sponge's deformed tets (`WaterInTets`): after
+  the wring it must read what lies inside the surface (winding number) within 3%, two particles
+  of the 63 g left. It read 27% high while it came from the node saturations (drops hanging at
+  the faces lay in the nodes' kernels)."""
   w = wrung
-  assert abs(w["after"] - w["counted"]) < 0.15 * w["counted"], (w["after"], w["counted"])
+  print(f"absorbed: observation {w['after'] * 1e3:.1f} g, inside the surface {w['counted'] * 1e3:.1f} g")
+  assert abs(w["after"] - w["counted"]) < 0.03 * w["counted"], (w["after"], w["counted"])
 
 
 @pytest.mark.slow
@@ -268,9 +267,10 @@ def test_squeezing_moves_water_into_the_bowl():
   end = env.water_state()
   assert end["absorbed"][0] < start["absorbed"][0]
   assert end["bowl"][0] - start["bowl"][0] > 0.05 * start["absorbed"][0], (start, end)
-  # the observation's absorbed water (node saturations, on the device) against the particles
-  # counted inside the surface, at rest: it read 30% low before it allowed for the kernel cut at
-  # the sponge's faces (1.5% now). Squeezed it reads 12% low (over-full nodes count as full);
-  # docs/envs.md says so
-  assert abs(start["absorbed"][0] - counted) < 0.05 * counted, (start["absorbed"][0], counted)
+  # the observation's absorbed water (particles in the sponge's tets, on the device) against the
+  # particles counted inside the surface by winding number, at rest and squeezed: the same
+  # particles but for one on a face now and then
+  assert abs(start["absorbed"][0] - counted) < 0.02 * counted, (start["absorbed"][0], counted)
+  squeezed = env.sim.sponges["sponge"].absorbed_mass()[0]
+  assert abs(end["absorbed"][0] - squeezed) < 0.02 * squeezed, (end["absorbed"][0], squeezed)
   env.close()

@@ -56,6 +56,31 @@ def test_fused_solve_matches_the_colour_launches_on_the_card(shared):
 
 
 @cuda
+@pytest.mark.parametrize("shape", [(96, None), (96, 168), (64, None)], ids=["96", "96-regs168", "64"])
+def test_fused_solve_in_smaller_blocks_matches_the_full_block_on_the_card(shape):
+  """The Panda's sponge (largest colour 90 tets) solved with fewer threads per world
+  (`SpongeModel.fused_block`: 64 takes two sweeps of the block for a colour), under a register cap
+  (`fused_regs`: spills, if any, must not change a result): the same tets in the same colour order
+  as 256 threads, so after 10 steps the nodes agree within the atomic sums' reordering (the
+  bound of the fused solve against the colour launches)."""
+  path = os.path.join(ROOT, "models", "robots", "panda_gripper.xml")
+  full, small = (mjsponge.load(path, nworld=2, device="cuda") for _ in range(2))
+  for sim in (full, small):
+    sim.sponge_model.fused_solve = True
+  small.sponge_model.fused_block, small.sponge_model.fused_regs = shape
+  x0 = full.sponges["sponge"].positions()
+  for sim in (full, small):
+    sim.sponges["sponge"].set_velocities(np.array([0.0, 0.1, -0.2]))
+    sim.step(10)
+  a, b = full.sponges["sponge"].positions(), small.sponges["sponge"].positions()
+  assert np.isfinite(b).all()
+  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  print(f"block {shape}: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.3f} um")
+  assert moved > 1e-3
+  np.testing.assert_allclose(b, a, atol=1e-5)
+
+
+@cuda
 def test_views_on_the_card_alias_the_state():
   sim = mjsponge.load(os.path.join(ROOT, "models", "ball_on_wet_sponge.xml"), nworld=2, device="cuda")
   sim.step(3)

@@ -473,3 +473,27 @@ def test_scene_errors_name_the_body_and_key(xml, words):
     mjsponge.load(xml, device="cpu")
   for w in words:
     assert w in str(err.value), str(err.value)
+
+
+def test_water_in_tets_counts_what_lies_inside_the_surface():
+  """The environments' absorbed water (`pores.WaterInTets`: particles lying in the sponge's
+  deformed tets, on the device) against `SpongeView.absorbed_mass()` (winding number of the
+  surface mesh, on the host), in two worlds of the wet sponge under the ball: the same
+  particles within two (a particle on a face may fall either way), and the pool outside not counted."""
+  import warp as wp
+
+  from mjsponge.couplings.pores import WaterInTets
+  from mjsponge.water import model as water_model
+
+  sim = mjsponge.load(os.path.join(ROOT, "models", "ball_on_wet_sponge.xml"), nworld=2, device="cpu")
+  sim.step(15)
+  view = next(iter(sim.sponges.values()))
+  inside = WaterInTets(sim, view.block)
+  pm = water_model.particle_mass(sim.water_model, sim.nworld)
+  out_d = wp.zeros(sim.nworld, dtype=float, device=sim.device)
+  inside.launch(out_d, wp.array(pm.astype(np.float32), dtype=float, device=sim.device))
+  got, counted = out_d.numpy(), view.absorbed_mass()
+  total = sim.water_model.n * pm
+  print(f"in tets {got * 1e3} g, inside the surface {counted * 1e3} g, all water {total * 1e3} g")
+  assert (counted > 0.5 * total).all() and (total - counted > 5 * pm).all(), (counted, total)  # some water outside
+  np.testing.assert_allclose(got, counted, atol=2.01 * pm.max())

@@ -767,6 +767,100 @@ def _inside_count(
       wp.atomic_add(count_out, worldid * nsponge + s, 1)
 
 
+@wp.func
+def in_tet(p: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3, d: wp.vec3):
+  """Whether p lies in the tet abcd (either orientation; a degenerate tet holds nothing): its
+  four barycentric coordinates, ratios of signed volumes, are all non-negative."""
+  e1, e2, e3 = b - a, c - a, d - a
+  v = wp.dot(e1, wp.cross(e2, e3))
+  if wp.abs(v) < 1.0e-30:
+    return False
+  q = p - a
+  l1 = wp.dot(q, wp.cross(e2, e3)) / v
+  l2 = wp.dot(e1, wp.cross(q, e3)) / v
+  l3 = wp.dot(e1, wp.cross(e2, q)) / v
+  return l1 >= 0.0 and l2 >= 0.0 and l3 >= 0.0 and l1 + l2 + l3 <= 1.0
+
+
+@wp.kernel
+def water_in_tets(
+  # Model:
+  grid: Grid,
+  nodes: ControlNodes,  # its cell lists: the nodes sorted into the water's grid at the last substep
+  n: int,  # particles per world
+  start: int,  # the sponge's nodes [start, stop) of each world
+  stop: int,
+  reach: int,  # grid cells walked on each side
+  near: float,  # a particle in a tet lies this close to one of its nodes at least, m
+  node_tet_start: wp.array(dtype=int),  # (stop - start + 1,) the sponge's nodes' rows in node_tet
+  node_tet: wp.array(dtype=wp.vec4i),  # each node's tets, node indices within a world
+  particle_mass: wp.array(dtype=float),  # (nworld,) kg
+  # State in:
+  x_node: wp.array(dtype=wp.vec3),  # (nworld * nnode,) node positions now
+  x_water: wp.array(dtype=wp.vec3),  # (nworld * n,) particles now, any order
+  # Out:
+  mass_out: wp.array(dtype=float),  # (nworld,) kg, added to
+):
+  """The water inside one sponge: each particle lying in a tet of it (at its nodes' positions now)
+  adds its mass once. The tets fill the sponge's deformed shape, so this counts what lies inside its
+  surface, as `AbsorbedMass` does by winding number, but on the device and without a mesh per
+  world. A particle tests the tets of the nodes within `near` of it."""
+  worldid, k = wp.tid()
+  xp = x_water[worldid * n + k]
+  base = worldid * nodes.nnode
+  nb = neighbourhood(grid, worldid, xp, reach)
+  found = int(0)
+  for q in range(nb.runs):
+    run = neighbour_run(grid, nb, q, nodes.cell_start, nodes.cell_end)
+    for jj in range(run[0], run[1]):
+      i = nodes.sorted[jj] - base
+      if found == 0 and i >= start and i < stop:
+        if wp.length(x_node[base + i] - xp) < near:
+          for r in range(node_tet_start[i - start], node_tet_start[i - start + 1]):
+            t = node_tet[r]
+            if found == 0 and in_tet(xp, x_node[base + t[0]], x_node[base + t[1]], x_node[base + t[2]], x_node[base + t[3]]):
+              found = 1
+  if found != 0:
+    wp.atomic_add(mass_out, worldid, particle_mass[worldid])
+
+
+class WaterInTets:
+  """Per world, the water mass inside one sponge (`water_in_tets`), on the simulation's device and
+  capturable in a CUDA graph: what lies in the sponge's deformed tets, at the positions of the
+  moment it is called. The environments' absorbed-water observation."""
+
+  def __init__(self, sim, block):
+    fm, sm, dev = sim.water_model, sim.sponge_model, sim.device
+    self.sim, self.block = sim, block
+    tets = np.asarray(block.lattice.tets, np.int64) + block.start
+    nn = block.stop - block.start
+    rows = [[] for _ in range(nn)]
+    for t in tets:
+      for i in t:
+        rows[i - block.start].append(t)
+    counts = np.array([len(r) for r in rows])
+    self.node_tet_start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=int, device=dev)
+    self.node_tet = wp.array(np.concatenate([np.asarray(r).reshape(-1, 4) for r in rows]).astype(np.int32), dtype=wp.vec4i, device=dev)
+    # a point in a tet lies within the tet's longest edge of each of its nodes; with stretches to
+    # 1.5 times the rest edges (a wrung sponge reaches 1.27) that bounds the nearest node
+    rest = sm.rest[block.start : block.stop]
+    edges = np.concatenate([np.linalg.norm(rest[tets[:, a] - block.start] - rest[tets[:, b] - block.start], axis=1)
+                            for a, b in itertools.combinations(range(4), 2)])
+    self.near = float(1.5 * edges.max())
+    self.reach = max(1, math.ceil(self.near * float(fm.grid.inv_cell)))
+
+  def launch(self, out: wp.array, particle_mass: wp.array):
+    """Adds each world's water inside the sponge to out (nworld,), kg; particle_mass (nworld,) kg."""
+    sim, b = self.sim, self.block
+    fm = sim.water_model
+    wp.launch(
+      water_in_tets, dim=(sim.nworld, fm.n),
+      inputs=[fm.grid, sim.pores.nodes, fm.n, b.start, b.stop, self.reach, self.near, self.node_tet_start, self.node_tet,
+              particle_mass, sim.sponge_state.x, sim.water_state.x_ordered],
+      outputs=[out], device=sim.device,
+    )
+
+
 class AbsorbedMass:
   """Counts, per world and sponge, the water particles inside the sponge's deformed surface."""
 

@@ -11,7 +11,7 @@ Observation layout (float32, per world; the task adds `nextra` goal values at th
   rel (3)           centroid - tcp, m
   extent (3)        sponge extent along its principal axes, m
   vel (3)           sponge mean node velocity, m/s
-  water (2)         absorbed water, g (see `_sponge_water`); mean pore saturation
+  water (2)         absorbed water, g (`couplings.pores.WaterInTets`); mean pore saturation
   goal (nextra)     task goal (e.g. the bowl's or the puddle's centre, m) and task readings
 """
 
@@ -100,53 +100,18 @@ def _hold_ctrl(
 
 
 @wp.kernel
-def _node_volumes_now(
-  nnode: int,
-  tets: wp.array(dtype=wp.vec4i),  # (ntet,) one sponge's tets, node indices within a world
-  x_in: wp.array(dtype=wp.vec3),  # (nworld * nnode,) the sponge state's positions
-  volume_out: wp.array2d(dtype=float),  # (nworld, nnode of the sponge), zeroed before; index - start
-  start: int,
-):
-  """Each node's share of its tets' current volumes, m^3 (a quarter of each)."""
-  w, t = wp.tid()
-  n = tets[t]
-  base = w * nnode
-  x0 = x_in[base + n[0]]
-  v = wp.abs(wp.dot(x_in[base + n[1]] - x0, wp.cross(x_in[base + n[2]] - x0, x_in[base + n[3]] - x0))) / 24.0
-  for k in range(4):
-    wp.atomic_add(volume_out, w, n[k] - start, v)
-
-
-@wp.kernel
-def _sponge_water(
-  # Model:
+def _mean_saturation(
   nnode: int,
   start: int,
   stop: int,
-  fill: float,  # the pore volume the water's particles fill at rest over porosity x the lattice's volume
-  full_saturation: wp.array(dtype=float),  # what each node reads with its pores full (near one: the fill grid's sampling; inf where pinned)
-  porosity: wp.array(dtype=float),
-  rho_water: wp.array(dtype=float),
-  # In:
-  saturation_in: wp.array(dtype=float),
-  volume_now_in: wp.array2d(dtype=float),  # (nworld, nnode of the sponge) `_node_volumes_now`
-  # Out:
-  absorbed_out: wp.array(dtype=float),
+  saturation_in: wp.array(dtype=float),  # (nworld * nnode,)
   mean_sat_out: wp.array(dtype=float),
 ):
-  """Absorbed water of one sponge from its node saturations: fill phi rho0 sum_i (s_i / s_full,i) V_i
-  (kg), the pore water that the saturation field says each node's volume V_i holds, each reading
-  over what it reads when full (the pore fill's particle grid samples it); and the mean s. The saturation is
-  a density of water, so V_i is the node's current volume: with rest volumes a stretched sponge
-  read 17% low and a squeezed one 24% high (Wring-v0, Squeeze-v0)."""
+  """The mean pore saturation of one sponge's nodes [start, stop)."""
   w = wp.tid()
-  m = float(0.0)
   s = float(0.0)
   for i in range(start, stop):
-    si = saturation_in[w * nnode + i]
-    m += wp.min(si / full_saturation[i - start], 1.0) * volume_now_in[w, i - start]
-    s += si
-  absorbed_out[w] = fill * m * porosity[w] * rho_water[w]
+    s += saturation_in[w * nnode + i]
   mean_sat_out[w] = s / float(stop - start)
 
 

@@ -22,6 +22,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import divergence, stepper
+from ..couplings.pores import WaterInTets
 from ..robots import ArmController, SpongePoseEstimator
 from ..simulation import Simulation
 from ..water import model as water_model
@@ -31,35 +32,6 @@ from .tasks import TASKS, Task
 BACKENDS = ("numpy", "torch")
 BURST = 3.0  # a sponge whose extent grows past this many times its largest rest extent diverged
 RANDOMIZE = ("reset", "init", "off")
-
-
-def _full_saturation(sim: Simulation, block):
-  """(nnode,) the saturation each node of `block` reads with its pores full at rest, as the pore
-  fill's particles sample them (near one: the reading is already over the kernel's share inside
-  the sponge, `couplings.pores.rest_coverage`, and what is left is the particle grid's); and the
-  pore volume that the water's particles fill at that resolution, m^3 (the lattice's own volume
-  times the porosity, less where the particle grid does not fit: a 1 cm grid fills a 3 cm thick
-  sponge to 80%)."""
-  from ..couplings.pores import COVERAGE_MIN, pore_water  # pylint: disable=import-outside-toplevel
-  from ..water.sph import cubic_w_host  # pylint: disable=import-outside-toplevel
-
-  dx, h = float(sim.water_model.spacing), float(sim.water_model.params.h)
-  rest = sim.sponge_model.rest[block.start : block.stop]
-  cover = np.maximum(sim.pores.nodes.coverage.numpy()[block.start : block.stop], float(COVERAGE_MIN))
-  vol = sim.pores.nodes.volume.numpy()[block.start : block.stop]
-  pts = pore_water(rest, block.lattice.surface, block.config["porosity"], 1.0, dx, "cpu", sim.pore_clearance)
-  chi = np.zeros(len(pts))  # each fill particle's kernel sum of node volumes (`pore_density`)
-  for a in range(0, len(pts), 256):
-    chi[a : a + 256] = cubic_w_host(np.linalg.norm(pts[a : a + 256, None, :] - rest[None], axis=2), h) @ vol
-  out = np.zeros(len(rest))
-  for a in range(0, len(rest), 256):
-    w = cubic_w_host(np.linalg.norm(rest[a : a + 256, None, :] - pts[None], axis=2), h)
-    # only the water inside counts, as in node_pressure's inside reading
-    w = w * np.clip(2.0 * (chi[None, :] / cover[a : a + 256, None] - 0.5), 0.0, 1.0)
-    # particles of mass rho0 dx^3 at number density porosity / dx^3 read dx^3 sum W / (porosity coverage)
-    out[a : a + 256] = dx**3 * w.sum(1) / (block.config["porosity"] * cover[a : a + 256])
-  # node_pressure clamps s at one, so a node whose full pores sample above one reads one full
-  return np.minimum(out, 1.0), len(pts) * dx**3
 
 
 def _task(task: Union[str, Task]) -> Task:
@@ -153,22 +125,7 @@ class SpongeVectorEnv(VectorEnv):
     self._goal = arr(np.asarray(t.goal or (0.0,), np.float32), float)
     block = view.block
     self._sponge_block = (block.start, block.stop)
-    full = np.ones(len(rest))
-    self._fill = 1.0
-    if sim.water_model is not None:
-      full, filled = _full_saturation(sim, block)
-      # pinned nodes hold no water (they lie in their holder's geom: no pore volume, `ControlNodes.volume`),
-      # yet a few particles at the holder's face make their reading full; left in, the wrung sponge of
-      # Wring-v0 read 88 g while 63 g were inside it
-      free = sim.pores.nodes.volume.numpy()[block.start : block.stop] > 0.0
-      full = np.where(free, full, np.inf)
-      free_volume = float(block.lattice.node_volumes()[free].sum())
-      self._fill = float(filled / (block.config["porosity"] * free_volume))  # the pore volume the particles fill
-    self._sponge_tets = wp.array((block.lattice.tets + block.start).astype(np.int32), dtype=wp.vec4i, device=dev)
-    self._volume_now = wp.zeros((nw, block.stop - block.start), dtype=float, device=dev)
-    self._full_sat = arr(np.maximum(full, 0.1).astype(np.float32), float)
-    self._porosity = wp.zeros(nw, dtype=float, device=dev)
-    self._rho = wp.zeros(nw, dtype=float, device=dev)
+    self._inside = None if sim.water_model is None else WaterInTets(sim, block)
     self._pmass = wp.zeros(nw, dtype=float, device=dev)
     self._bowl_site = -1
     if t.bowl_site is not None:
@@ -219,14 +176,10 @@ class SpongeVectorEnv(VectorEnv):
     self._graph = None  # set_param replaced the material arrays
 
   def _materials(self):
-    """The per-world porosity and water density that the absorbed-water kernel reads."""
+    """The per-world particle mass that the absorbed and bowl water kernels read."""
     sim, nw = self.sim, self.num_envs
-    k = list(sim.sponges).index(self.task.sponge)
-    phi = np.broadcast_to(sim.sponge_model.values[k]["porosity"], (nw,))
-    rho = np.zeros(nw) if sim.water_model is None else np.broadcast_to(sim.water_model.values["density"], (nw,))
     pm = np.zeros(nw) if sim.water_model is None else water_model.particle_mass(sim.water_model, nw)
-    for dst, v in ((self._porosity, phi), (self._rho, rho), (self._pmass, pm)):
-      dst.assign(np.asarray(v, np.float32))
+    self._pmass.assign(np.asarray(pm, np.float32))
 
   # -- the device step ------------------------------------------------------------------------
 
@@ -256,13 +209,10 @@ class SpongeVectorEnv(VectorEnv):
     p = self._pose.update()
     if sim.water_model is not None:
       start, stop = self._sponge_block
-      self._volume_now.zero_()
-      wp.launch(kernels._node_volumes_now, dim=(nw, self._sponge_tets.shape[0]),
-                inputs=[sim.sponge_model.nnode, self._sponge_tets, sim.sponge_state.x, self._volume_now, start], device=dev)
-      wp.launch(kernels._sponge_water, dim=nw,
-                inputs=[sim.sponge_model.nnode, start, stop, self._fill, self._full_sat, self._porosity, self._rho,
-                        sim.pores.nodes.inside, self._volume_now],
-                outputs=[self._absorbed, self._mean_sat], device=dev)
+      self._absorbed.zero_()
+      self._inside.launch(self._absorbed, self._pmass)
+      wp.launch(kernels._mean_saturation, dim=nw, inputs=[sim.sponge_model.nnode, start, stop, sim.pores.nodes.inside],
+                outputs=[self._mean_sat], device=dev)
       if self._bowl_site >= 0:
         wp.launch(kernels._water_in_box, dim=nw,
                   inputs=[sim.water_model.n, self._bowl_site, self._bowl_half, self._pmass, sim.data.site_xpos, sim.data.site_xmat,

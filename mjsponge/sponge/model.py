@@ -107,6 +107,10 @@ class SpongeModel:
   # (`solve_color_fast`); the shared-memory solve stays exact. False: IEEE arithmetic, as on the CPU.
   # Like `fused_solve` and `candidates`, read when the step is captured: set it before the first step.
   fast_math: bool = True
+  # the fused solve's threads per world and register cap on CUDA (`sponge.solver.fused_shape`);
+  # None: the measured rule. Read when the step is captured, like `fused_solve`.
+  fused_block: int = None
+  fused_regs: int = None
 
   @property
   def spacing_max(self) -> float:

@@ -916,6 +916,48 @@ def use_fused(model: SpongeModel, device, nworld: int = 1, captured: bool | None
   return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= most
 
 
+SM_REGISTERS = 65536  # 32-bit registers of an SM (sm_70 to sm_90), which a block's threads share
+_FUSED_SHAPES = {}  # (fast, block, regs) -> the fused solve compiled for that block and register cap
+
+
+def fused_shape(model: SpongeModel, device, nworld: int = 1) -> tuple[int, int | None]:
+  """The fused solve's threads per world (a block each) and register cap on CUDA
+  (`SpongeModel.fused_block` and `fused_regs` override the rule): FUSED_BLOCK threads and the
+  compiler's registers."""
+  block = FUSED_BLOCK if model.fused_block is None else int(model.fused_block)
+  if block < 32 or block > 1024 or block % 32:
+    raise ValueError(f"SpongeModel.fused_block must be a multiple of 32 from 32 to 1024, not {block}")
+  regs = model.fused_regs
+  if regs is None and block > FUSED_BLOCK:  # the solve takes ~240 registers; an SM has 64k
+    regs = min(255, SM_REGISTERS // block) // 8 * 8
+  if regs is not None and not (16 <= regs <= 255 and regs * block <= SM_REGISTERS):
+    raise ValueError(f"SpongeModel.fused_regs must be 16 to 255 with fused_regs x fused_block at most {SM_REGISTERS}, "
+                     f"not {regs} x {block}")
+  return block, regs
+
+
+def fused_kernel(fast: bool, device, block: int = FUSED_BLOCK, regs: int | None = None) -> wp.Kernel:
+  """The fused solve to launch with `block` threads per world: `solve_fused` (or its fast-math
+  variant) for FUSED_BLOCK threads and no register cap, else its own module compiled for that
+  block (`__launch_bounds__`) and, with `regs`, at most that many registers a thread, so that more
+  blocks (worlds) share an SM."""
+  dev = wp.get_device(device)
+  fast = bool(fast) and dev.is_cuda
+  if not dev.is_cuda or (block == FUSED_BLOCK and regs is None):
+    return fastmath.choose(solve_fused, fast, dev)
+  return fused_variant(fast, block, regs)
+
+
+def fused_variant(fast: bool, block: int, regs: int | None) -> wp.Kernel:
+  """`solve_fused` in a module of its own for `block` threads and at most `regs` registers
+  (`fused_kernel`; `benchmarks/aot_cache.py` compiles them ahead of time)."""
+  key = (bool(fast), int(block), regs)
+  if key not in _FUSED_SHAPES:
+    _FUSED_SHAPES[key] = wp.kernel(_solve_fused, module="unique", cuda_max_registers=regs,
+                                   module_options={"fast_math": bool(fast), "enable_backward": False, "block_dim": int(block)})
+  return _FUSED_SHAPES[key]
+
+
 def use_shared(model: SpongeModel, device) -> bool:
   """Whether the fused solve runs as `solve_shared`: if `SpongeModel.shared_solve` asks for it and
   a world's nodes fit (SHARED_NODES). Off by default until it has been timed and checked on a card
@@ -929,9 +971,10 @@ def launch_fused(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_
   """The fused solve's launch, one block per world. ncollider, surf, iterations, pairs and near replace
   the scene's (`benchmarks/phases.py` times the solve with parts of it left out or done the old way)."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
-  nlane = FUSED_BLOCK if dev.is_cuda else 1
+  block, regs = fused_shape(model, dev, nw)
+  nlane = block if dev.is_cuda else 1
   sc = state.surfaces
-  kernel = fastmath.choose(solve_fused, model.fast_math, dev)
+  kernel = fused_kernel(model.fast_math, dev, block, regs)
   wp.launch_tiled(
     solve_shared if use_shared(model, dev) else kernel, dim=[nw], block_dim=nlane,
     inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider if ncollider is None else ncollider, state.near if near is None else near, nn, model.margin,
