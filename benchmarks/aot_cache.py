@@ -60,8 +60,10 @@ def main():
   ap.add_argument("--arch", type=int, nargs="+", default=[90], help="SM architectures (90: H100 and H200)")
   ap.add_argument("--modules", nargs="*", default=None, metavar="PREFIX",
                   help="compile only the modules whose names start so (after changing one kernel file; the cache keeps the rest)")
-  ap.add_argument("--fused-shapes", nargs="*", default=[], metavar="BLOCK[:REGS]",
-                  help="fast-math fused solves for these threads per world and register caps")
+  ap.add_argument("--fused-shapes", nargs="*", default=["96:168", "192:168"], metavar="BLOCK[:REGS]",
+                  help="fast-math fused solves for these threads per world and register caps (the defaults: what "
+                       "`solver.fused_shape` picks beyond one world per SM for the Panda's and the environments' sponge, "
+                       "and for the paper scene's and squeeze.xml's)")
   args = ap.parse_args()
   wp.init()
   t0 = time.perf_counter()

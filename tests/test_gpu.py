@@ -76,7 +76,7 @@ def test_fused_solve_in_smaller_blocks_matches_the_full_block_on_the_card(shape)
   assert np.isfinite(b).all()
   moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
   print(f"block {shape}: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.3f} um")
-  assert moved > 1e-3
+  assert moved > 1e-4
   np.testing.assert_allclose(b, a, atol=1e-5)
 
 

@@ -94,11 +94,12 @@ def test_the_fused_solve_launches_once_per_substep(wet):
   assert nonempty == lattice.NCOLOR
 
 
-def test_a_captured_step_runs_the_colour_launches_beyond_a_few_worlds(wet, monkeypatch):
-  """On CUDA the solve runs as the fused launch where its colours fit one block, for up to
-  FUSED_MAX_WORLDS worlds launched eagerly and FUSED_MAX_WORLDS_CAPTURED while the step is captured
-  in a CUDA graph (replayed, the colour launches win beyond a few worlds: NOTES.md, H100
-  2026-12-22), as colour launches otherwise, and always fused on the CPU. Devices stubbed; the
+def test_the_fused_solve_runs_at_any_world_count_in_a_block_fitted_to_them(wet, monkeypatch):
+  """On CUDA the solve runs as the fused launch wherever its largest colour fits one block, at any
+  world count, and as colour launches otherwise; always fused on the CPU (NOTES.md, H200
+  2026-12-25: fused wins from 1 to 4,096 worlds once its shape follows them). Its shape: 256
+  threads up to one world per SM, beyond that the largest colour's warps under FUSED_BATCH_REGS
+  registers; the model's keys override it and bad values are refused. Devices stubbed; the
   block's size limit raised so that this sponge counts as small, then lowered under it."""
   from types import SimpleNamespace
 
@@ -107,17 +108,23 @@ def test_a_captured_step_runs_the_colour_launches_beyond_a_few_worlds(wet, monke
   monkeypatch.setattr(solver, "FUSED_MAX_COLOR", 10**9)
   monkeypatch.setattr(wet.sponge_model, "fused_solve", None)
   model = wet.sponge_model
-  cuda = lambda capturing: SimpleNamespace(is_cuda=True, is_capturing=capturing)  # noqa: E731
-  assert solver.FUSED_MAX_WORLDS_CAPTURED < solver.FUSED_MAX_WORLDS
-  assert solver.use_fused(model, cuda(False))
-  assert solver.use_fused(model, cuda(True))
-  assert solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS)
-  assert not solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS + 1)
-  assert solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED)
-  assert not solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1)
-  assert not solver.use_fused(model, cuda(False), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1, captured=True)
-  assert solver.use_fused(model, cuda(True), nworld=solver.FUSED_MAX_WORLDS_CAPTURED + 1, captured=False)
-  monkeypatch.setattr(solver, "FUSED_MAX_COLOR", int(np.max(np.diff(model.color_start))) - 1)
-  assert not solver.use_fused(model, cuda(True))
-  assert not solver.use_fused(model, cuda(False))
+  cuda = SimpleNamespace(is_cuda=True, is_capturing=True, sm_count=132)
+  for nworld in (1, 16, 17, 4096):
+    assert solver.use_fused(model, cuda, nworld=nworld)
+  ncolor = int(np.max(np.diff(model.color_start)))
+  warps = -(-ncolor // 32) * 32
+  assert solver.fused_shape(model, cuda, 132) == (solver.FUSED_BLOCK, None)
+  assert solver.fused_shape(model, cuda, 133) == (min(warps, solver.FUSED_BLOCK), solver.FUSED_BATCH_REGS if warps < 256 else None)
+  assert solver.fused_shape(model, SimpleNamespace(is_cuda=True, sm_count=16), 17)[0] == min(warps, solver.FUSED_BLOCK)
+  monkeypatch.setattr(model, "fused_block", 64)
+  assert solver.fused_shape(model, cuda, 1) == (64, None)
+  monkeypatch.setattr(model, "fused_block", 512)
+  assert solver.fused_shape(model, cuda, 1) == (512, 128)  # 64k registers shared by 512 threads
+  for block, regs in ((48, None), (2048, None), (256, 255 * 2)):
+    monkeypatch.setattr(model, "fused_block", block)
+    monkeypatch.setattr(model, "fused_regs", regs)
+    with pytest.raises(ValueError, match="fused_"):
+      solver.fused_shape(model, cuda, 1)
+  monkeypatch.setattr(solver, "FUSED_MAX_COLOR", ncolor - 1)
+  assert not solver.use_fused(model, cuda, nworld=1)
   assert solver.use_fused(model, SimpleNamespace(is_cuda=False, is_capturing=True))

@@ -894,40 +894,56 @@ FUSED_BLOCK = 256  # threads per world in the fused solve
 # The colour launches' tiny kernels each wait on their own launch from the graph (10.8 us per
 # solver launch in the Panda's step), so for a few worlds with colours that fit the block the
 # fused launch wins even captured.
+# Measured on an H200 on 2026-12-25 (benchmarks/results/robot_h200_2026-12-25_shapes.json), the
+# Panda's sponge, ms per MuJoCo step from the graph, colour launches / fused in 256 threads /
+# fused in 96 threads under 168 registers: 1 world 7.29 / 4.20 / 4.73, 16 worlds 11.40 / 4.33 /
+# 4.93, 64 11.97 / 4.44 / 5.08, 256 14.57 / 8.16 / 6.48, 1,024 35.42 / 29.67 / 18.21, 4,096
+# 100.96 / 113.01 / 66.82. The fused launch wins at every world count once its shape follows them:
+# up to one world per SM a block of 256 threads (its ~240 registers fill the SM, and the idle
+# warps cost little), beyond that the largest colour's warps under FUSED_BATCH_REGS registers,
+# four worlds to an SM where 96 threads do. Lift-v0 at 4,096 worlds 7,852 -> 12,336 env-steps/s,
+# Squeeze-v0 4,933 -> 5,292 (its water carries the rest).
 FUSED_MAX_COLOR = FUSED_BLOCK  # tets in the largest colour
-FUSED_MAX_WORLDS = 256
-FUSED_MAX_WORLDS_CAPTURED = 16
+FUSED_BATCH_REGS = 168  # registers a thread of the batched fused solve (at 1 world it costs 4.20 -> 4.73 ms)
+SM_COUNT = 132  # an H100's or H200's SMs, where the device does not say
+SM_REGISTERS = 65536  # 32-bit registers of an SM (sm_70 to sm_90), which a block's threads share
 
 
 def use_fused(model: SpongeModel, device, nworld: int = 1, captured: bool | None = None) -> bool:
   """Whether `solve` runs as one launch per substep (`SpongeModel.fused_solve` overrides the
-  measured rule: always on the CPU, where a launch runs its threads in turn, so one launch does
-  the colour launches' work in their order without their overhead; on CUDA, one launch where its
-  largest colour has at most FUSED_MAX_COLOR tets and there are at most FUSED_MAX_WORLDS worlds,
-  or FUSED_MAX_WORLDS_CAPTURED while the step is captured in a CUDA graph (`Simulation.step`
-  captures it), else colour launches).
-  captured: whether the solve is being captured (None: ask the device)."""
+  measured rule): always on the CPU, where a launch runs its threads in turn, so one launch does
+  the colour launches' work in their order without their overhead; on CUDA where its largest
+  colour has at most FUSED_MAX_COLOR tets, at any world count (`fused_shape` fits the block to
+  the worlds), else colour launches. nworld and captured are kept for the callers: the rule no
+  longer depends on them (until 2026-12-25 more than 16 captured worlds took colour launches)."""
+  del nworld, captured
   if model.fused_solve is not None:
     return bool(model.fused_solve)
   if not device.is_cuda:
     return True
-  captured = device.is_capturing if captured is None else captured
-  most = FUSED_MAX_WORLDS_CAPTURED if captured else FUSED_MAX_WORLDS
-  return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR and nworld <= most
+  return int(np.max(np.diff(model.color_start))) <= FUSED_MAX_COLOR
 
 
-SM_REGISTERS = 65536  # 32-bit registers of an SM (sm_70 to sm_90), which a block's threads share
 _FUSED_SHAPES = {}  # (fast, block, regs) -> the fused solve compiled for that block and register cap
 
 
 def fused_shape(model: SpongeModel, device, nworld: int = 1) -> tuple[int, int | None]:
   """The fused solve's threads per world (a block each) and register cap on CUDA
-  (`SpongeModel.fused_block` and `fused_regs` override the rule): FUSED_BLOCK threads and the
-  compiler's registers."""
-  block = FUSED_BLOCK if model.fused_block is None else int(model.fused_block)
+  (`SpongeModel.fused_block` and `fused_regs` override the rule): up to one world per SM,
+  FUSED_BLOCK threads and the compiler's registers; beyond, the largest colour rounded up to whole
+  warps under FUSED_BATCH_REGS registers, so that several worlds share an SM."""
+  if model.fused_block is not None:
+    block = int(model.fused_block)
+  elif nworld > int(getattr(device, "sm_count", 0) or SM_COUNT):
+    ncolor = int(np.max(np.diff(model.color_start)))
+    block = min(FUSED_BLOCK, max(32, -(-ncolor // 32) * 32))
+  else:
+    block = FUSED_BLOCK
   if block < 32 or block > 1024 or block % 32:
     raise ValueError(f"SpongeModel.fused_block must be a multiple of 32 from 32 to 1024, not {block}")
   regs = model.fused_regs
+  if regs is None and model.fused_block is None and block < FUSED_BLOCK:
+    regs = FUSED_BATCH_REGS
   if regs is None and block > FUSED_BLOCK:  # the solve takes ~240 registers; an SM has 64k
     regs = min(255, SM_REGISTERS // block) // 8 * 8
   if regs is not None and not (16 <= regs <= 255 and regs * block <= SM_REGISTERS):
