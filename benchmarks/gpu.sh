@@ -7,7 +7,7 @@
 # Carry a kernel cache built by benchmarks/aot_cache.py and point WARP_CACHE_PATH at it to skip most
 # compilation on the card.
 # Limits per part in seconds: T_TESTS (TESTS_ARGS: pytest options, e.g. "-x"), T_SPONGE, T_ROBOT (ROBOT_ARGS, e.g. "--solve colors shared"), T_RENDER, T_ENVS (200, 150, 150, 150, 240; ENVS_ARGS, e.g. "--nworld 4096 --graph-only --baseline"),
-# T_FLUID (200; FLUID_ARGS), T_NCU (240; NCU_SCENE, NCU_NWORLD, NCU_KERNELS: a regex, NCU_COUNT: launches profiled; Nsight Compute's details page, gzipped), T_PHASES (120; PHASES_ARGS), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"; FIG3B_ARGS: a second figure3 run). At most eight files land in $OUT, as many as the device tool brings back.
+# T_FLUID (200; FLUID_ARGS), T_NCU (240; NCU_SCENE, NCU_NWORLD, NCU_KERNELS: a regex, NCU_COUNT: launches profiled; NCU_ARGS, e.g. "--fused-block 96 --fused-regs 168"; Nsight Compute's details page, gzipped), T_PHASES (120; PHASES_ARGS), T_KERNELS (120; KERNELS_ARGS, e.g. "--solve fused colors"; KERNELS2_ARGS: a second kernels run), T_PPO (240; PPO_TASK, PPO_ENVS, PPO_ITERS), T_FIG3 (400; FIG3_ARGS passes options to figure3.py, e.g. "--sweeps worlds"; FIG3B_ARGS: a second figure3 run). At most eight files land in $OUT, as many as the device tool brings back.
 set -u
 export PYTHONUNBUFFERED=1
 # CUBIN output, so a cache built without a card by benchmarks/aot_cache.py is found (Warp picks PTX
@@ -37,7 +37,7 @@ for part in $parts; do
     fluid) timeout ${T_FLUID:-200} python benchmarks/fluid.py ${FLUID_ARGS:---cases 8000x1 256000x1 1000000x1 4000x64} --out "$out/fluid.json" 2>&1 | tee -a "$out/modules.log" | grep -v "^Module" | tee -a "$log" ;;
     ncu) ncu=${NCU:-/usr/local/cuda/bin/ncu}; rep=$(mktemp -u /tmp/ncu_XXXX)  # the report is too large to bring back; its details page, gzipped
       timeout ${T_NCU:-240} $ncu --profile-from-start off --clock-control none --set full -k "regex:${NCU_KERNELS:-_solve_fused|fluid_forces|pore_forces}" \
-        -c ${NCU_COUNT:-3} -o "$rep" python benchmarks/ncu_step.py --scene ${NCU_SCENE:-paper} --nworld ${NCU_NWORLD:-1} 2>&1 | grep -v "^Module" | tail -20 | tee -a "$log"
+        -c ${NCU_COUNT:-3} -o "$rep" python benchmarks/ncu_step.py --scene ${NCU_SCENE:-paper} --nworld ${NCU_NWORLD:-1} ${NCU_ARGS:-} 2>&1 | grep -v "^Module" | tail -20 | tee -a "$log"
       $ncu -i "$rep.ncu-rep" --page details 2>&1 | gzip > "$out/ncu_${NCU_SCENE:-paper}_${NCU_NWORLD:-1}.txt.gz" ;;
     tests) timeout ${T_TESTS:-200} python -m pytest -q -p no:cacheprovider tests/test_gpu.py ${TESTS_ARGS:-} 2>&1 | tail -30 | tee -a "$log" ;;
   esac
