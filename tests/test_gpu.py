@@ -55,6 +55,18 @@ def test_fused_solve_matches_the_colour_launches_on_the_card(shared):
   np.testing.assert_allclose(b, a, atol=1e-5)
 
 
+def _thrown(sims, velocity, steps):
+  """Both simulations' sponge thrown with `velocity` (m/s) and stepped `steps` times: how far the
+  first one's nodes moved, how far apart the two end (m), and their positions."""
+  x0 = sims[0].sponges["sponge"].positions()
+  for sim in sims:
+    sim.sponges["sponge"].set_velocities(np.array(velocity))
+    sim.step(steps)
+  a, b = (sim.sponges["sponge"].positions() for sim in sims)
+  assert np.isfinite(b).all()
+  return np.abs(a - x0).max(), np.abs(b - a).max(), a, b
+
+
 @cuda
 @pytest.mark.parametrize("shape", [(96, None), (96, 168), (64, None)], ids=["96", "96-regs168", "64"])
 def test_fused_solve_in_smaller_blocks_matches_the_full_block_on_the_card(shape):
@@ -68,13 +80,7 @@ def test_fused_solve_in_smaller_blocks_matches_the_full_block_on_the_card(shape)
   for sim in (full, small):
     sim.sponge_model.fused_solve = True
   small.sponge_model.fused_block, small.sponge_model.fused_regs = shape
-  x0 = full.sponges["sponge"].positions()
-  for sim in (full, small):
-    sim.sponges["sponge"].set_velocities(np.array([0.0, 0.1, -0.2]))
-    sim.step(10)
-  a, b = full.sponges["sponge"].positions(), small.sponges["sponge"].positions()
-  assert np.isfinite(b).all()
-  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  moved, apart, a, b = _thrown((full, small), [0.0, 0.1, -0.2], 10)
   print(f"block {shape}: moved {moved * 1e3:.3f} mm, apart {apart * 1e6:.3f} um")
   assert moved > 1e-4
   np.testing.assert_allclose(b, a, atol=1e-5)
@@ -165,17 +171,11 @@ def test_solve_with_fast_math_follows_the_exact_one_on_the_card(fused):
   exact solve agree within 1% of how far they moved."""
   path = os.path.join(ROOT, "models", "sponge_hang.xml")
   exact, fast = (mjsponge.load(path, nworld=4, device="cuda") for _ in range(2))
-  x0 = exact.sponges["sponge"].positions()
   for sim in (exact, fast):
     sim.sponge_model.fused_solve = fused
   exact.sponge_model.fast_math = False
   assert fast.sponge_model.fast_math
-  for sim in (exact, fast):
-    sim.sponges["sponge"].set_velocities(np.array([0.2, 0.0, -0.1]))
-    sim.step(30)
-  a, b = exact.sponges["sponge"].positions(), fast.sponges["sponge"].positions()
-  assert np.isfinite(b).all()
-  moved, apart = np.abs(a - x0).max(), np.abs(b - a).max()
+  moved, apart, _, _ = _thrown((exact, fast), [0.2, 0.0, -0.1], 30)
   print(f"moved {moved * 1e3:.3f} mm, apart {apart * 1e3:.5f} mm")
   assert apart > 0.0, "no difference: the fast kernels did not run"
   assert apart <= 0.01 * moved, (moved, apart)
