@@ -61,7 +61,11 @@ def main():
                  help="the sponge solve, each in turn: auto, fused, fused:BLOCK[:REGS] or colors (benchmarks/robot.py)")
   args = p.parse_args()
   for solve in args.solve:
-    if robot.parse_solve(solve)[0] not in ("auto", "fused", "colors"):
+    try:
+      ok = robot.parse_solve(solve)[0] in ("auto", "fused", "colors")
+    except argparse.ArgumentTypeError:
+      ok = False
+    if not ok:
       p.error(f"--solve {solve}: auto, fused, fused:BLOCK[:REGS] or colors")
   device = args.device or ("cuda" if wp.is_cuda_available() else "cpu")
   rows = []

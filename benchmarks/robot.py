@@ -107,8 +107,9 @@ def main():
   ap.add_argument("--nworld", type=int, nargs="*", default=[1, 64, 1024, 4096])
   ap.add_argument("--steps", type=int, default=20)
   ap.add_argument("--solve", nargs="*", default=["auto"], metavar="SOLVE",
-                  help="the sponge solve, each in turn: auto, search, fused, fused:BLOCK[:REGS] (threads per world, "
-                       "register cap), shared or colors (benchmarks/sponge.py)")
+                  help="the sponge solve, each in turn: auto, search, fused (in the rule's shape, `solver.fused_shape`), "
+                       "fused:BLOCK[:REGS] (threads per world, register cap; fused:256 for the full block at any world count), "
+                       "shared or colors (benchmarks/sponge.py)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   for solve in args.solve:
@@ -134,7 +135,7 @@ def main():
       "rigid_ms_per_step": ms_rigid, "rigid_world_steps_per_s": nw / (ms_rigid * 1e-3), "sponge_over_rigid": ms / ms_rigid,
       "fused_solve": bool(use_fused(sim.sponge_model, device, nw, captured=sim._graph is not None)),
       "shared_solve": bool(use_shared(sim.sponge_model, device)),
-      "fused_shape": list(fused_shape(sim.sponge_model, device, nw)),
+      "fused_shape": list(fused_shape(sim.sponge_model, device, nw)) if use_fused(sim.sponge_model, device, nw) else None,
     }
     results["cases"].append(r)
     results_file.save(args.out, results)

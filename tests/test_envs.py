@@ -176,6 +176,11 @@ def test_two_ppo_iterations_update_the_policy():
 
 @pytest.mark.slow
 def test_absorbed_water_depends_on_the_worlds_own_porosity():
+  """The dry sponge of Wipe-v0 lowered into the puddle in two worlds, one of them more porous:
+  world 0 is bit for bit the same either way, and the porous world soaks up more. The observation
+  counts particles inside the sponge (since 2026-12-25): the sponge reaches the puddle after
+  about 10 env steps, and after 16 the two worlds read 23.2 and 27.4 g (this test ran 8 steps
+  while the observation read node saturations, which saw the puddle from above)."""
   env = SpongeVectorEnv("Wipe-v0", num_envs=2, device="cpu", randomize="off", decimation=5)
   down = np.tile(np.array([0.0, 0.0, -1.0, 1.0], np.float32), (2, 1))
 
@@ -183,7 +188,7 @@ def test_absorbed_water_depends_on_the_worlds_own_porosity():
     env.sim.set_param("sponge", "porosity", porosity)
     env._materials()
     env.reset(seed=0)
-    for _ in range(8):
+    for _ in range(16):
       obs, *_ = env.step(down)
     return obs.copy(), env.water_state()["absorbed"]
 
@@ -240,8 +245,8 @@ def test_wring_twisting_stays_finite_and_wrings_water_out(wrung):
 @pytest.mark.slow
 def test_wrung_sponge_absorbed_observation_matches_the_particles_inside(wrung):
   """The observation counts the particles in the sponge's deformed tets (`WaterInTets`): after
-  the wring it must read what lies inside the surface (winding number) within 3%, two particles
-  of the 63 g left. It read 27% high while it came from the node saturations (drops hanging at
+  the wring it must read what lies inside the surface (winding number) within 3%: one particle
+  (1 g) of the 63 g left. It read 27% high while it came from the node saturations (drops hanging at
   the faces lay in the nodes' kernels)."""
   w = wrung
   print(f"absorbed: observation {w['after'] * 1e3:.1f} g, inside the surface {w['counted'] * 1e3:.1f} g")

@@ -115,12 +115,16 @@ def test_the_fused_solve_runs_at_any_world_count_in_a_block_fitted_to_them(wet, 
   warps = -(-ncolor // 32) * 32
   assert solver.fused_shape(model, cuda, 132) == (solver.FUSED_BLOCK, None)
   assert solver.fused_shape(model, cuda, 133) == (min(warps, solver.FUSED_BLOCK), solver.FUSED_BATCH_REGS if warps < 256 else None)
-  assert solver.fused_shape(model, SimpleNamespace(is_cuda=True, sm_count=16), 17)[0] == min(warps, solver.FUSED_BLOCK)
+  # the Panda's sponge: a largest colour of 90 tets takes 96 threads under the cap beyond one world per SM
+  panda = SimpleNamespace(color_start=np.array([0, 90, 170, 255]), fused_block=None, fused_regs=None)
+  assert solver.fused_shape(panda, cuda, 133) == (96, solver.FUSED_BATCH_REGS)
+  assert solver.fused_shape(panda, SimpleNamespace(is_cuda=True, sm_count=16), 17) == (96, solver.FUSED_BATCH_REGS)
+  assert solver.fused_shape(panda, SimpleNamespace(is_cuda=True, sm_count=16), 16) == (solver.FUSED_BLOCK, None)
   monkeypatch.setattr(model, "fused_block", 64)
   assert solver.fused_shape(model, cuda, 1) == (64, None)
   monkeypatch.setattr(model, "fused_block", 512)
   assert solver.fused_shape(model, cuda, 1) == (512, 128)  # 64k registers shared by 512 threads
-  for block, regs in ((48, None), (2048, None), (256, 255 * 2)):
+  for block, regs in ((48, None), (2048, None), (256, 255 * 2), (288, 227)):  # 227 takes 232 a thread: 66,816
     monkeypatch.setattr(model, "fused_block", block)
     monkeypatch.setattr(model, "fused_regs", regs)
     with pytest.raises(ValueError, match="fused_"):

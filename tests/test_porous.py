@@ -478,16 +478,20 @@ def test_scene_errors_name_the_body_and_key(xml, words):
 def test_water_in_tets_counts_what_lies_inside_the_surface():
   """The environments' absorbed water (`pores.WaterInTets`: particles lying in the sponge's
   deformed tets, on the device) against `SpongeView.absorbed_mass()` (winding number of the
-  surface mesh, on the host), in two worlds of the wet sponge under the ball: the same
-  particles within two (a particle on a face may fall either way), and the pool outside not counted."""
+  surface mesh, on the host), in two worlds of the wet sponge under the ball, one of them lifted
+  1 cm: the same particles within two (a particle on a face may fall either way), and the pool
+  outside not counted."""
   import warp as wp
 
   from mjsponge.couplings.pores import WaterInTets
   from mjsponge.water import model as water_model
 
   sim = mjsponge.load(os.path.join(ROOT, "models", "ball_on_wet_sponge.xml"), nworld=2, device="cpu")
-  sim.step(15)
   view = next(iter(sim.sponges.values()))
+  x = view.positions()
+  x[1, :, 2] += 0.01  # world 1's sponge lifted 1 cm out of part of its water: the worlds differ
+  view.set_positions(x)
+  sim.step(15)
   inside = WaterInTets(sim, view.block)
   pm = water_model.particle_mass(sim.water_model, sim.nworld)
   out_d = wp.zeros(sim.nworld, dtype=float, device=sim.device)
@@ -496,4 +500,5 @@ def test_water_in_tets_counts_what_lies_inside_the_surface():
   total = sim.water_model.n * pm
   print(f"in tets {got * 1e3} g, inside the surface {counted * 1e3} g, all water {total * 1e3} g")
   assert (counted > 0.5 * total).all() and (total - counted > 5 * pm).all(), (counted, total)  # some water outside
+  assert abs(counted[1] - counted[0]) > 5 * pm.max(), counted  # a miscount across worlds would show
   np.testing.assert_allclose(got, counted, atol=2.01 * pm.max())

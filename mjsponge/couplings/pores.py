@@ -779,7 +779,10 @@ def in_tet(p: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3, d: wp.vec3):
   l1 = wp.dot(q, wp.cross(e2, e3)) / v
   l2 = wp.dot(e1, wp.cross(q, e3)) / v
   l3 = wp.dot(e1, wp.cross(e2, q)) / v
-  return l1 >= 0.0 and l2 >= 0.0 and l3 >= 0.0 and l1 + l2 + l3 <= 1.0
+  # a point on a face shared by two tets may round to just outside both; a hair of slack keeps it
+  # (the caller counts a particle once, whichever tet takes it)
+  eps = 1.0e-6
+  return l1 >= -eps and l2 >= -eps and l3 >= -eps and l1 + l2 + l3 <= 1.0 + eps
 
 
 @wp.kernel
@@ -814,12 +817,17 @@ def water_in_tets(
     run = neighbour_run(grid, nb, q, nodes.cell_start, nodes.cell_end)
     for jj in range(run[0], run[1]):
       i = nodes.sorted[jj] - base
-      if found == 0 and i >= start and i < stop:
+      if i >= start and i < stop:
         if wp.length(x_node[base + i] - xp) < near:
           for r in range(node_tet_start[i - start], node_tet_start[i - start + 1]):
             t = node_tet[r]
-            if found == 0 and in_tet(xp, x_node[base + t[0]], x_node[base + t[1]], x_node[base + t[2]], x_node[base + t[3]]):
+            if in_tet(xp, x_node[base + t[0]], x_node[base + t[1]], x_node[base + t[2]], x_node[base + t[3]]):
               found = 1
+              break
+      if found != 0:
+        break
+    if found != 0:
+      break
   if found != 0:
     wp.atomic_add(mass_out, worldid, particle_mass[worldid])
 
@@ -841,8 +849,9 @@ class WaterInTets:
     counts = np.array([len(r) for r in rows])
     self.node_tet_start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=int, device=dev)
     self.node_tet = wp.array(np.concatenate([np.asarray(r).reshape(-1, 4) for r in rows]).astype(np.int32), dtype=wp.vec4i, device=dev)
-    # a point in a tet lies within the tet's longest edge of each of its nodes; with stretches to
-    # 1.5 times the rest edges (a wrung sponge reaches 1.27) that bounds the nearest node
+    # a point in a tet lies within the tet's longest edge of each of its nodes; 1.5 times the
+    # longest rest edge allows edges stretched by half (Wring-v0 stretches its sponge to 1.27 of
+    # its volume)
     rest = sm.rest[block.start : block.stop]
     edges = np.concatenate([np.linalg.norm(rest[tets[:, a] - block.start] - rest[tets[:, b] - block.start], axis=1)
                             for a, b in itertools.combinations(range(4), 2)])

@@ -109,8 +109,8 @@ class SpongeModel:
   fast_math: bool = True
   # the fused solve's threads per world and register cap on CUDA (`sponge.solver.fused_shape`);
   # None: the measured rule. Read when the step is captured, like `fused_solve`.
-  fused_block: int = None
-  fused_regs: int = None
+  fused_block: int | None = None
+  fused_regs: int | None = None
 
   @property
   def spacing_max(self) -> float:

@@ -946,17 +946,19 @@ def fused_shape(model: SpongeModel, device, nworld: int = 1) -> tuple[int, int |
     regs = FUSED_BATCH_REGS
   if regs is None and block > FUSED_BLOCK:  # the solve takes ~240 registers; an SM has 64k
     regs = min(255, SM_REGISTERS // block) // 8 * 8
-  if regs is not None and not (16 <= regs <= 255 and regs * block <= SM_REGISTERS):
-    raise ValueError(f"SpongeModel.fused_regs must be 16 to 255 with fused_regs x fused_block at most {SM_REGISTERS}, "
-                     f"not {regs} x {block}")
+  # the card hands out registers 8 a thread at a time
+  if regs is not None and not (16 <= regs <= 255 and -(-regs // 8) * 8 * block <= SM_REGISTERS):
+    raise ValueError(f"SpongeModel.fused_regs must be 16 to 255 with fused_regs (rounded up to 8) x fused_block at most "
+                     f"{SM_REGISTERS}, not {regs} x {block}")
   return block, regs
 
 
 def fused_kernel(fast: bool, device, block: int = FUSED_BLOCK, regs: int | None = None) -> wp.Kernel:
   """The fused solve to launch with `block` threads per world: `solve_fused` (or its fast-math
-  variant) for FUSED_BLOCK threads and no register cap, else its own module compiled for that
-  block (`__launch_bounds__`) and, with `regs`, at most that many registers a thread, so that more
-  blocks (worlds) share an SM."""
+  variant) for FUSED_BLOCK threads and no register cap, else its own module whose default block
+  is `block` (so that benchmarks/aot_cache.py compiles the build that is launched) and, with
+  `regs`, compiled for at most that many registers a thread (`__maxnreg__`, CUDA 12.4 and later),
+  so that more blocks (worlds) share an SM."""
   dev = wp.get_device(device)
   fast = bool(fast) and dev.is_cuda
   if not dev.is_cuda or (block == FUSED_BLOCK and regs is None):
@@ -988,11 +990,15 @@ def launch_fused(model: SpongeModel, state: SpongeState, cs: ColliderSet, poses_
   the scene's (`benchmarks/phases.py` times the solve with parts of it left out or done the old way)."""
   nw, nn, dev = state.nworld, model.nnode, state.x.device
   block, regs = fused_shape(model, dev, nw)
+  if use_shared(model, dev):
+    # one build, without a register cap: it takes ~240 registers, so at most FUSED_BLOCK threads
+    kernel, block = solve_shared, min(block, FUSED_BLOCK)
+  else:
+    kernel = fused_kernel(model.fast_math, dev, block, regs)
   nlane = block if dev.is_cuda else 1
   sc = state.surfaces
-  kernel = fused_kernel(model.fast_math, dev, block, regs)
   wp.launch_tiled(
-    solve_shared if use_shared(model, dev) else kernel, dim=[nw], block_dim=nlane,
+    kernel, dim=[nw], block_dim=nlane,
     inputs=[model.tets, model.nodes, cs.colliders, cs.ncollider if ncollider is None else ncollider, state.near if near is None else near, nn, model.margin,
             model.iterations if iterations is None else iterations, model.color_start_d, sc.surf if surf is None else surf,
             model.rest_d, dt, nlane, poses_next, state.inv_mass, state.x_prev, sc.pairs if pairs is None else pairs, state.dx, state.lam, body_impulse, sc.corr],
