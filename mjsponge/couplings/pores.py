@@ -842,13 +842,12 @@ class WaterInTets:
     self.sim, self.block = sim, block
     tets = np.asarray(block.lattice.tets, np.int64) + block.start
     nn = block.stop - block.start
-    rows = [[] for _ in range(nn)]
-    for t in tets:
-      for i in t:
-        rows[i - block.start].append(t)
-    counts = np.array([len(r) for r in rows])
+    # each node's tets, in tet order: the tet of every corner, sorted by its node
+    corner = (tets - block.start).ravel()
+    order = np.argsort(corner, kind="stable")
+    counts = np.bincount(corner, minlength=nn)
     self.node_tet_start = wp.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32), dtype=int, device=dev)
-    self.node_tet = wp.array(np.concatenate([np.asarray(r).reshape(-1, 4) for r in rows]).astype(np.int32), dtype=wp.vec4i, device=dev)
+    self.node_tet = wp.array(tets[order // 4].astype(np.int32), dtype=wp.vec4i, device=dev)
     # a point in a tet lies within the tet's longest edge of each of its nodes; 1.5 times the
     # longest rest edge allows edges stretched by half (Wring-v0 stretches its sponge to 1.27 of
     # its volume)
