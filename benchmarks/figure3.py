@@ -88,19 +88,28 @@ def frame_case(particles, nodes, device, frames, width, height, render_too=True)
   return out
 
 
-def worlds_case(nworld, device, frames):
+def worlds_case(nworld, device, frames, solve="auto"):
   import mjsponge
 
   sim = mjsponge.load(SQUEEZE, nworld=nworld, device=device)
   sim.sponge_model.fast_math = FAST_MATH
   sim.sponge_model.candidates = not SEARCH_EVERY_ITERATION
+  name, block, regs = robot.parse_solve(solve)
+  if name not in ("auto", "fused", "colors"):
+    raise ValueError(f"--solve {solve!r}: the worlds sweep takes auto, fused, fused:BLOCK[:REGS] or colors")
+  sim.sponge_model.fused_solve = {"auto": None, "fused": True, "colors": False}[name]
+  sim.sponge_model.fused_block, sim.sponge_model.fused_regs = block, regs
   sim.check_every = 10**9
   steps = max(1, round(1.0 / (60.0 * sim.timestep)))
   sim.step(steps)
   s = render.seconds_per_call(lambda: sim.step(steps), device, frames)
   diverged = int(sim.diverged().sum())
+  from mjsponge.sponge.solver import fused_shape, use_fused
+
+  fused = bool(use_fused(sim.sponge_model, device, nworld))
   return {
-    "diverged_worlds": diverged,
+    "diverged_worlds": diverged, "solve": solve, "fused_solve": fused,
+    "fused_shape": list(fused_shape(sim.sponge_model, device, nworld)) if fused else None,
     **render.describe(sim), "steps_per_frame": steps, "sim_ms_per_frame": s * 1e3,
     "world_steps_per_s": nworld * steps / s, "realtime_factor_per_world": steps * sim.timestep / s,
   }
@@ -144,6 +153,8 @@ def main():
   ap.add_argument("--nworld", type=int, nargs="*", default=[1, 64, 1024, 4096])
   ap.add_argument("--combined", nargs="*", default=["1000000x100000"], metavar="PxN",
                   help="the 'combined' sweep: P particles with an N-node sponge in one scene (the 100-substeps/s target)")
+  ap.add_argument("--solve", nargs="*", default=["auto"], metavar="SOLVE",
+                  help="the worlds sweep's sponge solve, each in turn: auto, fused, fused:BLOCK[:REGS] or colors (as robot.py)")
   ap.add_argument("--frames", type=int, default=5, help="displayed frames timed per case")
   ap.add_argument("--size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"))
   ap.add_argument("--quick", action="store_true", help="tiny sizes, for a check on the CPU")
@@ -172,7 +183,7 @@ def main():
          "warp_example_sph": [], "rigid": [], "combined": []}
   cases = [("particles", n) for n in args.particles if "particles" in args.sweeps]
   cases += [("nodes", n) for n in args.nodes if "nodes" in args.sweeps]
-  cases += [("worlds", n) for n in args.nworld if "worlds" in args.sweeps]
+  cases += [("worlds", (n, solve)) for n in args.nworld for solve in args.solve if "worlds" in args.sweeps]
   cases += [("combined", tuple(int(v) for v in c.split("x"))) for c in args.combined if "combined" in args.sweeps]
   t_start = time.perf_counter()
   for i, (sweep, n) in enumerate(cases):
@@ -202,10 +213,11 @@ def main():
       print(f"{tag} nodes {r['sponge_nodes']:>7d} particles {r['particles']:>6d}: sim {r['sim_ms_per_frame']:9.2f} ms, "
             f"+render {r['sim_render_ms_per_frame']:9.2f} ms per frame ({r['steps_per_frame']} steps x {r['substeps']} substeps)", flush=True)
     else:
-      r = worlds_case(n, device, args.frames)
+      n, solve = n
+      r = worlds_case(n, device, args.frames, solve)
       res["worlds"].append(r)
-      line = f"{tag} squeeze x {n:<5d}: {r['sim_ms_per_frame']:9.2f} ms per frame, {r['world_steps_per_s']:,.0f} world-steps/s"
-      if not args.no_reference:
+      line = f"{tag} squeeze x {n:<5d} ({solve}): {r['sim_ms_per_frame']:9.2f} ms per frame, {r['world_steps_per_s']:,.0f} world-steps/s"
+      if not args.no_reference and solve == args.solve[0]:
         g = rigid_case(n, device, args.frames)
         g["mjsponge_over_rigid"] = r["sim_ms_per_frame"] / g["ms_per_frame"]
         res["rigid"].append(g)
@@ -256,8 +268,10 @@ def plot(path: str) -> str:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
   ax = axes[2]
-  if res["worlds"]:
-    ax.loglog([r["nworld"] for r in res["worlds"]], [r["world_steps_per_s"] for r in res["worlds"]], "o-", label="squeeze scene (mjsponge)")
+  for solve in dict.fromkeys(r.get("solve", "auto") for r in res["worlds"]):
+    rows = [r for r in res["worlds"] if r.get("solve", "auto") == solve]
+    label = "squeeze scene (mjsponge)" + ("" if solve == "auto" else f", --solve {solve}")
+    ax.loglog([r["nworld"] for r in rows], [r["world_steps_per_s"] for r in rows], "o-", label=label)
   if res["rigid"]:
     ax.loglog([r["nworld"] for r in res["rigid"]], [r["world_steps_per_s"] for r in res["rigid"]], "s:", label="its rigid part, MuJoCo Warp alone")
   ax.set_xlabel("worlds")
