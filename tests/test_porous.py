@@ -502,3 +502,53 @@ def test_water_in_tets_counts_what_lies_inside_the_surface():
   assert (counted > 0.5 * total).all() and (total - counted > 5 * pm).all(), (counted, total)  # some water outside
   assert abs(counted[1] - counted[0]) > 5 * pm.max(), counted  # a miscount across worlds would show
   np.testing.assert_allclose(got, counted, atol=2.01 * pm.max())
+
+
+TWO_WET = """<mujoco><extension><plugin plugin="mjsponge.sponge"/><plugin plugin="mjsponge.fluid"/></extension>
+  <option timestep="0.002"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="0.5 0.5 0.01"/>
+    <body name="small" pos="-0.05 0 0.0301">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="0.03 0.03 0.03"/><config key="spacing" value="0.01"/>
+        <config key="saturation" value="1"/><config key="suction" value="300"/><config key="iterations" value="4"/>
+      </plugin>
+    </body>
+    <body name="large" pos="0.05 0 0.0301">
+      <plugin plugin="mjsponge.sponge">
+        <config key="size" value="0.05 0.04 0.03"/><config key="spacing" value="0.01"/>
+        <config key="saturation" value="1"/><config key="suction" value="300"/><config key="iterations" value="4"/>
+      </plugin>
+    </body>
+    <body name="water" pos="0 0.09 0.005">
+      <plugin plugin="mjsponge.fluid">
+        <config key="size" value="0.03 0.02 0.005"/><config key="spacing" value="0.01"/>
+        <config key="domain" value="-0.14 -0.14 -0.01 0.14 0.14 0.2"/>
+      </plugin>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+def test_water_in_tets_counts_each_sponge_of_a_scene_apart():
+  """`WaterInTets` for the second sponge of a scene (its nodes start after the first's) against the
+  winding-number count of each sponge: each sponge's own water, none of its neighbour's."""
+  import warp as wp
+
+  from mjsponge.couplings.pores import WaterInTets
+  from mjsponge.water import model as water_model
+
+  sim = mjsponge.load(TWO_WET, device="cpu")
+  sim.step(5)
+  pm = water_model.particle_mass(sim.water_model, sim.nworld)
+  got = {}
+  for name in ("small", "large"):
+    view = sim.sponges[name]
+    out_d = wp.zeros(sim.nworld, dtype=float, device=sim.device)
+    WaterInTets(sim, view.block).launch(out_d, wp.array(pm.astype(np.float32), dtype=float, device=sim.device))
+    got[name] = (out_d.numpy()[0], view.absorbed_mass()[0], view.block.start)
+  print({k: (f"{a * 1e3:.1f} g in tets", f"{b * 1e3:.1f} g inside", f"first node {s}") for k, (a, b, s) in got.items()})
+  assert got["large"][2] > 0  # the second sponge's nodes do not start at 0
+  assert got["large"][1] > 1.5 * got["small"][1] > 10 * pm[0], got  # the two hold clearly different water
+  for a, b, _ in got.values():
+    assert abs(a - b) <= 2.01 * pm[0], got
