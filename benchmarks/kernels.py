@@ -115,10 +115,10 @@ def copy_bandwidth(device, nbytes=1 << 30) -> float:
   return 2 * nbytes * n / (time.perf_counter() - t) / 1e9
 
 
-def profile(name, device, steps, bandwidth, solve="auto"):
+def profile(name, device, steps, bandwidth, solve="auto", nworld=1):
   import mjsponge
 
-  sim = mjsponge.load(SCENES[name] or render.paper_scene(), device=device)
+  sim = mjsponge.load(SCENES[name] or render.paper_scene(), nworld=nworld, device=device)
   from mjsponge.sponge.solver import use_fused  # pylint: disable=import-outside-toplevel
 
   # fixed, so that the eager launches profiled below run the solve the graph runs ("auto": the
@@ -182,6 +182,7 @@ def main():
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   ap.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
   ap.add_argument("--steps", type=int, default=5)
+  ap.add_argument("--nworld", type=int, nargs="*", default=[1], help="worlds batched, each in turn")
   ap.add_argument("--solve", nargs="*", default=["auto"], choices=["auto", "search", "exact", "fused", "shared", "colors"],
                   help="the sponge solve, each in turn: chosen by the rule (auto; exact: without fast math; search: the solve as before the "
                        "candidates were gathered, exact and searching the contacts in every iteration), one launch per substep (its nodes in global or, where "
@@ -198,15 +199,15 @@ def main():
   res = {"device": str(device), "device_name": device.name, "copy_GB_per_s": bw, "scenes": []}
   print(f"copy bandwidth {bw:.0f} GB/s", flush=True)
   default_lanes = lanes.MAX_LANES
-  for name, solve, nl in ((n, s, l) for n in args.scenes for s in args.solve for l in args.lanes):
+  for name, solve, nl, nw in ((n, s, l, w) for n in args.scenes for s in args.solve for l in args.lanes for w in args.nworld):
     lanes.MAX_LANES = default_lanes if nl is None else nl  # read by lanes_for when the scene loads
-    r = profile(name, device, args.steps, bw, solve)
+    r = profile(name, device, args.steps, bw, solve, nw)
     r["solve"] = solve
     r["max_lanes"] = lanes.MAX_LANES
     res["scenes"].append(r)
     lanes.MAX_LANES = default_lanes
     results_file.save(args.out, res)
-    print(f"{name} ({solve}, lanes {r['pore_lanes']} of at most {r['max_lanes']}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
+    print(f"{name} x {nw} ({solve}, lanes {r['pore_lanes']} of at most {r['max_lanes']}): {r['particles']} particles, {r['sponge_nodes']} nodes, {r['substeps']} substeps; per MuJoCo step: graph "
           f"{r['graph_ms_per_step']:.3f} ms, eager {r['eager_ms_per_step']:.3f} ms, kernels {r['gpu_ms_per_step']:.3f} ms in "
           f"{r['launches_per_step']:.0f} launches", flush=True)
     for g, row in sorted(r["groups"].items(), key=lambda kv: -kv[1]["gpu_ms"]):
