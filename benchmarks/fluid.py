@@ -6,7 +6,9 @@
 Each case is PARTICLESxNWORLD. Reported per case: ms per MuJoCo step (all substeps, coupling and
 MuJoCo Warp's step1/step2), substeps per step, and particle-substeps per second. Warp's
 example_sph (shipped with warp-lang; Mueller kernels, hash grid, no rigid bodies) runs with the
-same particle counts in the same process for comparison, timed per substep.
+same particle counts in the same process for comparison, timed per substep, as shipped (support
+radius equal to the particle spacing: a handful of neighbours) and at mjsponge's support radius
+of twice the spacing (about 33 neighbours, like mjsponge's water: the like-for-like figure).
 """
 
 import argparse
@@ -109,6 +111,8 @@ def main():
   ap.add_argument("--cases", nargs="*", default=DEFAULT_CASES)
   ap.add_argument("--steps", type=int, default=20)
   ap.add_argument("--no-warp-example", action="store_true")
+  ap.add_argument("--example-ratios", type=int, nargs="*", default=[1, 2], metavar="R",
+                  help="Warp's example at these support radii over spacing (2: mjsponge's own, the like-for-like figure)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   wp.config.log_level = wp.LOG_WARNING
@@ -121,11 +125,13 @@ def main():
     results["mjsponge"].append(r)
     print(f"mjsponge  {r['particles']:>8d} x {nworld:<3d} {r['ms_per_step']:8.2f} ms/step  {r['substeps']:2d} substeps  "
           f"{r['particle_substeps_per_s'] / 1e6:8.2f} M particle-substeps/s  graph={r['graph']}", flush=True)
-    if not args.no_warp_example and nworld == 1:
-      e = time_warp_example(n, device, 10)
+    for ratio in ([] if args.no_warp_example or nworld != 1 else args.example_ratios):
+      e = time_warp_example(n, device, 10, ratio)
+      e["mjsponge_particles"] = r["particles"]
+      e["mjsponge_over_example"] = r["particle_substeps_per_s"] / e["particle_substeps_per_s"]
       results["warp_example_sph"].append(e)
-      print(f"warp sph  {e['particles']:>8d}       {e['ms_per_substep']:8.3f} ms/substep "
-            f"{e['particle_substeps_per_s'] / 1e6:8.2f} M particle-substeps/s", flush=True)
+      print(f"warp sph  {e['particles']:>8d}  h/dx={ratio} {e['ms_per_substep']:8.3f} ms/substep "
+            f"{e['particle_substeps_per_s'] / 1e6:8.2f} M particle-substeps/s (mjsponge {e['mjsponge_over_example']:.2f}x)", flush=True)
     results_file.save(args.out, results)
 
 
