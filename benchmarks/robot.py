@@ -64,10 +64,33 @@ def parse_solve(solve: str):
   return name, block, regs
 
 
-def time_sponge(nworld, device, steps, solve="auto"):
+def scene_with_sponge_contact(contact: str, tmp: str) -> str:
+  """The Panda scene's path, or with contact "off" a copy of models/robots in tmp whose sponge
+  has `sponge_contact` off (its surface not searched for contacts with itself)."""
+  if contact == "on":
+    return SCENE
+  import shutil
+
+  robots = os.path.join(tmp, "robots")
+  if not os.path.isdir(robots):
+    shutil.copytree(os.path.dirname(SCENE), robots)
+  path = os.path.join(robots, os.path.basename(SCENE))
+  with open(SCENE) as f:
+    xml = f.read()
+  tag = '<plugin plugin="mjsponge.sponge">\n'
+  assert xml.count(tag) == 1, "the Panda scene's sponge changed: update the benchmark"
+  with open(path, "w") as f:
+    f.write(xml.replace(tag, tag + f'        <config key="sponge_contact" value="{contact}"/>\n'))
+  return path
+
+
+def time_sponge(nworld, device, steps, solve="auto", contact="on"):
+  import tempfile
+
   import mjsponge
 
-  sim = mjsponge.load(SCENE, nworld=nworld, device=device)
+  with tempfile.TemporaryDirectory() as tmp:
+    sim = mjsponge.load(scene_with_sponge_contact(contact, tmp), nworld=nworld, device=device)
   solve, block, regs = parse_solve(solve)
   sim.sponge_model.fused_block, sim.sponge_model.fused_regs = block, regs
   sim.sponge_model.fused_solve = {"auto": None, "search": None, "fused": True, "shared": True, "colors": False}[solve]
@@ -110,6 +133,8 @@ def main():
                   help="the sponge solve, each in turn: auto, search, fused (in the rule's shape, `solver.fused_shape`), "
                        "fused:BLOCK[:REGS] (threads per world, register cap; fused:256 for the full block at any world count), "
                        "shared or colors (benchmarks/sponge.py)")
+  ap.add_argument("--sponge-contact", nargs="*", default=["on"], choices=["on", "off"],
+                  help="the sponge's `sponge_contact` key, each in turn (off: no search for the surface meeting itself)")
   ap.add_argument("--out", default=None)
   args = ap.parse_args()
   for solve in args.solve:
@@ -124,13 +149,13 @@ def main():
   device = wp.get_device(args.device or ("cuda" if wp.is_cuda_available() else "cpu"))
   results = {"device": str(device), "device_name": device.name, "scene": "models/robots/panda_gripper.xml", "cases": []}
   rigid = {}  # nworld -> MuJoCo Warp's ms per step, measured once per world count
-  for nw, solve in ((n, s) for n in args.nworld for s in args.solve):
-    ms, sim = time_sponge(nw, device, args.steps, solve)
+  for nw, solve, contact in ((n, s, c) for n in args.nworld for s in args.solve for c in args.sponge_contact):
+    ms, sim = time_sponge(nw, device, args.steps, solve, contact)
     if nw not in rigid:
       rigid[nw] = time_rigid(nw, device, args.steps)
     ms_rigid = rigid[nw]
     r = {
-      "nworld": nw, "solve": solve, "sponge_nodes": sum(v.count for v in sim.sponges.values()), "substeps": sim.nsubstep,
+      "nworld": nw, "solve": solve, "sponge_contact": contact, "sponge_nodes": sum(v.count for v in sim.sponges.values()), "substeps": sim.nsubstep,
       "timestep_ms": sim.timestep * 1e3, "ms_per_step": ms, "world_steps_per_s": nw / (ms * 1e-3),
       "rigid_ms_per_step": ms_rigid, "rigid_world_steps_per_s": nw / (ms_rigid * 1e-3), "sponge_over_rigid": ms / ms_rigid,
       "fused_solve": bool(use_fused(sim.sponge_model, device, nw, captured=sim._graph is not None)),
@@ -139,7 +164,7 @@ def main():
     }
     results["cases"].append(r)
     results_file.save(args.out, results)
-    print(f"robot x {nw:<5d} {solve:<10s} {ms:8.3f} ms/step ({r['world_steps_per_s']:,.0f} world-steps/s)  rigid {ms_rigid:7.3f} ms "
+    print(f"robot x {nw:<5d} {solve:<10s} contact {contact:<3s} {ms:8.3f} ms/step ({r['world_steps_per_s']:,.0f} world-steps/s)  rigid {ms_rigid:7.3f} ms "
           f"({r['rigid_world_steps_per_s']:,.0f}/s)  ratio {r['sponge_over_rigid']:.1f}  fused={r['fused_solve']}", flush=True)
     del sim
 

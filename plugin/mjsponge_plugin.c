@@ -35,6 +35,7 @@ static const char* const sponge_attributes[] = {
   "solves",
   "pin",
   "suction_radius",
+  "sponge_contact",
 };
 
 static const char* const fluid_attributes[] = {

@@ -341,3 +341,34 @@ def test_candidates_gathered_once_per_solve_find_what_a_query_per_iteration_find
   assert np.abs(sims[0].sponge_state.surfaces.corr.numpy()).max() > 0, "no pushes in the last iteration"
   assert (queried == -1).sum() == (kept > 0).sum(), "the nodes with candidates did not ask the BVH"
   np.testing.assert_array_equal(sims[0].sponge_state.x.numpy(), sims[1].sponge_state.x.numpy())
+
+
+def test_sponge_contact_off_drops_the_search_and_the_contacts():
+  """`sponge_contact="off"`: a lone sponge dropped on a table moves as with the key on, bit for
+  bit (its surface met nothing either way), without a surface to search; a top sponge with the key
+  off sinks into the bottom one it rests on with the key on."""
+  drop = (MODELS / "sponge_drop.xml").read_text()
+  off = drop.replace('<config key="damping" value="5"/>', '<config key="damping" value="5"/><config key="sponge_contact" value="off"/>')
+  assert off != drop
+  sims = [mjsponge.load(x, device="cpu") for x in (drop, off)]
+  for s in sims:
+    s.step(40)  # 0.08 s: it lands on the table at about 0.06 s
+  assert sims[0].sponge_state.surfaces.nsurf > 0 and sims[1].sponge_state.surfaces.nsurf == 0
+  assert sims[1].sponge_state.surfaces.bvh is None
+  np.testing.assert_array_equal(sims[0].sponges["sponge"].positions(), sims[1].sponges["sponge"].positions())
+  assert sims[1].sponges["sponge"].velocities()[0][:, 2].min() > -0.5  # landed, not still falling
+  stack = STACK.replace('<config key="size" value="0.02 0.02 0.01"/>', '<config key="size" value="0.02 0.02 0.01"/><config key="sponge_contact" value="off"/>')
+  assert stack != STACK
+  sim = mjsponge.load(stack, device="cpu")
+  bottom, top = sim.sponges["bottom"], sim.sponges["top"]
+  sim.step(40)  # 5 mm of fall reached at about 0.03 s, then 0.05 s more
+  inside = geometry.points_inside(bottom.positions()[0], bottom.block.lattice.surface, top.positions()[0], "cpu")
+  assert inside.sum() > 0.1 * top.count, f"{inside.sum()} of {top.count} of the top sponge's nodes inside the bottom one"
+
+
+def test_sponge_contact_takes_on_or_off():
+  bad = STACK.replace('<config key="size" value="0.02 0.02 0.01"/>', '<config key="size" value="0.02 0.02 0.01"/><config key="sponge_contact" value="no"/>')
+  with pytest.raises(mjsponge.ConfigError) as err:
+    mjsponge.load(bad, device="cpu")
+  for w in ("top", "sponge_contact", '"on" or "off"'):
+    assert w in str(err.value), str(err.value)

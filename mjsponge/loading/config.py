@@ -51,6 +51,10 @@ def _poisson(v):
   return None if -1.0 < v < 0.5 else "must lie in (-1, 0.5)"
 
 
+def _on_off(v):
+  return None if v in ("on", "off") else 'must be "on" or "off"'
+
+
 def _domain(v):
   if not v:
     return None
@@ -92,6 +96,7 @@ SPONGE_SPEC = (
   Key("solves", "int", 0, "", "sponge solves per fluid substep in a scene with water (0: as many as its stress wave needs; fewer are cheaper and softer)", 1, _nonnegative),
   Key("pin", "str", "", "", "space-separated body names the sponge is pinned to", 1),
   Key("suction_radius", "float", 0.0, "m", "suction kernel support radius (0: the larger of the fluid's and twice the lattice spacing)", 1, _nonnegative),
+  Key("sponge_contact", "str", "on", "", "off: its surface meets neither itself nor other sponges, and no solve searches its surface for such contacts (for a sponge that never folds onto itself or touches another)", 1, _on_off),
 )
 
 # Keys that every fluid block of a scene must share: the scene has one SPH material.

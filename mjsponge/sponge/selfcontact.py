@@ -304,6 +304,8 @@ class SelfContact:
     nworld = state.nworld
     node, radius, reach, apart = [], [], [], []
     for b in model.blocks:
+      if b.config.get("sponge_contact", "on") == "off":
+        continue  # its surface meets no sponge: no spheres, so no query finds it or asks
       # in Morton order of their rest positions, so that a warp's queries (one node per thread)
       # walk the same branches of the BVH instead of 32 different ones
       sn = b.lattice.surface_nodes[_morton_order(b.lattice.rest[b.lattice.surface_nodes])] + b.start
@@ -313,23 +315,25 @@ class SelfContact:
       reach.append(np.full(len(sn), REACH * h))
       apart.append(np.full(len(sn), REST_APART * h))
     s = SurfaceNodes()
-    f32 = lambda a: wp.array(np.concatenate(a).astype(np.float32), dtype=float, device=device)
-    s.node = wp.array(np.concatenate(node).astype(np.int32), dtype=int, device=device)
+    f32 = lambda a: wp.array(np.concatenate(a + [[]]).astype(np.float32), dtype=float, device=device)
+    s.node = wp.array(np.concatenate(node + [[]]).astype(np.int32), dtype=int, device=device)
     s.radius, s.reach, s.apart = f32(radius), f32(reach), f32(apart)
     self.surf, self.nsurf, self.nnode = s, s.node.shape[0], model.nnode
     n = nworld * self.nsurf
     self.lowers = wp.zeros(n, dtype=wp.vec3, device=device)
     self.uppers = wp.zeros(n, dtype=wp.vec3, device=device)
     self.corr = wp.zeros(n, dtype=wp.vec3, device=device)
-    groups = wp.array(np.repeat(np.arange(nworld, dtype=np.int32), self.nsurf), dtype=wp.int32, device=device)
-    self._bounds(state, state.x, wp.zeros_like(state.x))
-    # built once at the load positions; each solve refits it, with no allocation in the step
-    self.bvh = wp.Bvh(self.lowers, self.uppers, groups=groups)
     self._sponge, self._rest = model.nodes.sponge, model.rest_d
     self.pairs = Pairs()
-    self.pairs.bvh = self.bvh.id
     self.pairs.root = wp.zeros(nworld, dtype=int, device=device)
-    wp.launch(group_roots, dim=nworld, inputs=[self.bvh.id], outputs=[self.pairs.root], device=device)
+    self.bvh = None  # no sponge meets sponges (every `sponge_contact` off): nothing to search
+    if self.nsurf:
+      groups = wp.array(np.repeat(np.arange(nworld, dtype=np.int32), self.nsurf), dtype=wp.int32, device=device)
+      self._bounds(state, state.x, wp.zeros_like(state.x))
+      # built once at the load positions; each solve refits it, with no allocation in the step
+      self.bvh = wp.Bvh(self.lowers, self.uppers, groups=groups)
+      self.pairs.bvh = self.bvh.id
+      wp.launch(group_roots, dim=nworld, inputs=[self.bvh.id], outputs=[self.pairs.root], device=device)
     self.pairs.item = wp.zeros((n, MAX_PAIRS), dtype=int, device=device)
     self.pairs.count = wp.zeros(n, dtype=int, device=device)
 
@@ -340,6 +344,8 @@ class SelfContact:
   def refit(self, state, gather: bool = True):
     """The BVH at the solve's predicted positions, and each surface node's candidates (gather:
     False marks every node's as too many, so that each iteration searches the BVH)."""
+    if self.bvh is None:
+      return
     self._bounds(state, state.x_prev, state.dx)
     self.bvh.refit()
     if not gather:
@@ -350,6 +356,8 @@ class SelfContact:
 
   def push(self, model, state):
     """One Jacobi pass: every surface node pushed out of the spheres it overlaps."""
+    if self.bvh is None:
+      return
     dev = state.x.device
     wp.launch(push_apart, dim=(state.nworld, self.nsurf),
               inputs=[self.surf, model.nodes.sponge, model.nodes.friction, model.rest_d, self.nnode, self.pairs, state.inv_mass,
