@@ -171,6 +171,13 @@ def main():
   if args.plot:
     print(plot(args.plot))
     return
+  for solve in args.solve:  # before any sweep runs, so that a typo does not cost a run on the card
+    try:
+      ok = robot.parse_solve(solve)[0] in ("auto", "fused", "colors")
+    except argparse.ArgumentTypeError:
+      ok = False
+    if not ok:
+      ap.error(f"--solve {solve!r}: the worlds sweep takes auto, fused, fused:BLOCK[:REGS] or colors")
   if args.quick:
     args.particles, args.nodes, args.nworld, args.frames, args.size = [600], [300], [1, 2], 1, [64, 48]
   wp.config.log_level = wp.LOG_WARNING

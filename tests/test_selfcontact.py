@@ -345,21 +345,23 @@ def test_candidates_gathered_once_per_solve_find_what_a_query_per_iteration_find
 
 def test_sponge_contact_off_drops_the_search_and_the_contacts():
   """`sponge_contact="off"`: a lone sponge dropped on a table moves as with the key on, bit for
-  bit (its surface met nothing either way), without a surface to search; a top sponge with the key
-  off sinks into the bottom one it rests on with the key on."""
+  bit (its surface met nothing either way), without a surface to search; with the bottom sponge of
+  a stack off, the top one (on) sinks into it instead of resting on it."""
   drop = (MODELS / "sponge_drop.xml").read_text()
   off = drop.replace('<config key="damping" value="5"/>', '<config key="damping" value="5"/><config key="sponge_contact" value="off"/>')
   assert off != drop
   sims = [mjsponge.load(x, device="cpu") for x in (drop, off)]
   for s in sims:
-    s.step(40)  # 0.08 s: it lands on the table at about 0.06 s
+    s.step(60)  # 0.12 s: it falls 3 cm onto the table in about 0.08 s
   assert sims[0].sponge_state.surfaces.nsurf > 0 and sims[1].sponge_state.surfaces.nsurf == 0
   assert sims[1].sponge_state.surfaces.bvh is None
   np.testing.assert_array_equal(sims[0].sponges["sponge"].positions(), sims[1].sponges["sponge"].positions())
   assert sims[1].sponges["sponge"].velocities()[0][:, 2].min() > -0.5  # landed, not still falling
-  stack = STACK.replace('<config key="size" value="0.02 0.02 0.01"/>', '<config key="size" value="0.02 0.02 0.01"/><config key="sponge_contact" value="off"/>')
+  # the bottom sponge, the first block, off: the surface list starts at the top sponge's nodes
+  stack = STACK.replace('<config key="size" value="0.03 0.03 0.01"/>', '<config key="size" value="0.03 0.03 0.01"/><config key="sponge_contact" value="off"/>')
   assert stack != STACK
   sim = mjsponge.load(stack, device="cpu")
+  assert sim.sponge_state.surfaces.nsurf == len(sim.sponges["top"].block.lattice.surface_nodes)
   bottom, top = sim.sponges["bottom"], sim.sponges["top"]
   sim.step(40)  # 5 mm of fall reached at about 0.03 s, then 0.05 s more
   inside = geometry.points_inside(bottom.positions()[0], bottom.block.lattice.surface, top.positions()[0], "cpu")

@@ -303,7 +303,8 @@ def build_model(specs: list, mjm, mjd, colliders: geometry.ColliderSet, device, 
       lat = lattice.build(shape, l)
     except ValueError as e:
       raise ConfigError(source, s.body, "spacing", str(e)) from None
-    selfcontact.warn_uncovered(lat, source, s.body)
+    if cfg["sponge_contact"] != "off":  # without spheres it meets no sponge: nothing to pass through
+      selfcontact.warn_uncovered(lat, source, s.body)
     world = lat.rest @ s.xmat.T + s.xpos
     start = sum(len(r) for r in rests)
     pc, pl, held = _pins(s, world, colliders, mjm, mjd, source, device)
