@@ -60,13 +60,7 @@ def main():
   p.add_argument("--solve", nargs="+", default=["auto"], metavar="SOLVE",
                  help="the sponge solve, each in turn: auto, fused, fused:BLOCK[:REGS] or colors (benchmarks/robot.py)")
   args = p.parse_args()
-  for solve in args.solve:
-    try:
-      ok = robot.parse_solve(solve)[0] in ("auto", "fused", "colors")
-    except argparse.ArgumentTypeError:
-      ok = False
-    if not ok:
-      p.error(f"--solve {solve}: auto, fused, fused:BLOCK[:REGS] or colors")
+  robot.check_solves(p, args.solve)
   device = args.device or ("cuda" if wp.is_cuda_available() else "cpu")
   rows = []
   for task in args.tasks:

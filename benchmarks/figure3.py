@@ -94,9 +94,7 @@ def worlds_case(nworld, device, frames, solve="auto"):
   sim = mjsponge.load(SQUEEZE, nworld=nworld, device=device)
   sim.sponge_model.fast_math = FAST_MATH
   sim.sponge_model.candidates = not SEARCH_EVERY_ITERATION
-  name, block, regs = robot.parse_solve(solve)
-  if name not in ("auto", "fused", "colors"):
-    raise ValueError(f"--solve {solve!r}: the worlds sweep takes auto, fused, fused:BLOCK[:REGS] or colors")
+  name, block, regs = robot.parse_solve(solve)  # checked by main (`robot.check_solves`)
   sim.sponge_model.fused_solve = {"auto": None, "fused": True, "colors": False}[name]
   sim.sponge_model.fused_block, sim.sponge_model.fused_regs = block, regs
   sim.check_every = 10**9
@@ -171,13 +169,7 @@ def main():
   if args.plot:
     print(plot(args.plot))
     return
-  for solve in args.solve:  # before any sweep runs, so that a typo does not cost a run on the card
-    try:
-      ok = robot.parse_solve(solve)[0] in ("auto", "fused", "colors")
-    except argparse.ArgumentTypeError:
-      ok = False
-    if not ok:
-      ap.error(f"--solve {solve!r}: the worlds sweep takes auto, fused, fused:BLOCK[:REGS] or colors")
+  robot.check_solves(ap, args.solve)  # the worlds sweep's, before any sweep runs
   if args.quick:
     args.particles, args.nodes, args.nworld, args.frames, args.size = [600], [300], [1, 2], 1, [64, 48]
   wp.config.log_level = wp.LOG_WARNING

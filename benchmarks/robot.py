@@ -84,6 +84,18 @@ def scene_with_sponge_contact(contact: str, tmp: str) -> str:
   return path
 
 
+def check_solves(parser, solves, allowed=("auto", "fused", "colors")):
+  """parser.error for a `--solve` value that is not one of `allowed` (fused:BLOCK[:REGS] counts as
+  fused), before anything runs, so that a typo does not cost a run on the card."""
+  for solve in solves:
+    try:
+      ok = parse_solve(solve)[0] in allowed
+    except argparse.ArgumentTypeError:
+      ok = False
+    if not ok:
+      parser.error(f"--solve {solve!r}: {', '.join(allowed)} (fused also as fused:BLOCK[:REGS])")
+
+
 def time_sponge(nworld, device, steps, solve="auto", contact="on"):
   import tempfile
 
